@@ -1,0 +1,28 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>bifmorph_msgs</name>
+  <version>0.1.0</version>
+  <description>
+    Messages and services of the bifmorph node set: sensor samples, actuator
+    commands, feedback gains, sweep status, stability-boundary points and
+    damage estimates of a panel pushed across a Hopf bifurcation by feedback.
+    Quantities are nondimensional as in the underlying panel-flutter model.
+  </description>
+  <maintainer email="bifmorph@example.com">bifmorph developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+
+  <depend>builtin_interfaces</depend>
+  <depend>std_msgs</depend>
+
+  <exec_depend>rosidl_default_runtime</exec_depend>
+
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
+  <export>
+    <build_type>ament_cmake</build_type>
+  </export>
+</package>

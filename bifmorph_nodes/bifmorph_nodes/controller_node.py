@@ -1,0 +1,112 @@
+"""controller: closes f = a w + b w' + beta w^3 - gamma w^5 at the actuator.
+
+Subscribes to ``sensor/sample``, answers every new sample with one
+``actuator/command`` stamped with the step it answers, and takes its gains
+from ``controller/gains`` (latched, so a restarted controller resumes with
+the current gains). Parameters give the initial gains and the safety limits.
+"""
+from __future__ import annotations
+
+import math
+
+from bifmorph_msgs.msg import ActuatorCommand, FeedbackGains, SensorSample
+from rclpy.node import Node
+
+from . import topics
+from .conversions import command_to_msg, law_from_gains
+from .core.controller import FeedbackController
+from .core.feedback import FeedbackLaw
+from .core.validation import ParameterError, require_range
+from .node_main import run_node
+from .parameters import ParameterSpec, ParameterTable
+
+#: Hard |w| at the sensor above which the controller commands zero force
+#: (W/h; NOTES.md: the designed subcritical limit cycle is ~0.1).
+DEFAULT_DISPLACEMENT_LIMIT = 0.5
+
+PARAMETERS = (
+    ParameterSpec("a", 0.0, "linear gain on w(x_s) (nondimensional force per unit w)"),
+    ParameterSpec("b", 0.0, "linear gain on w'(x_s) (nondimensional force per unit w')"),
+    ParameterSpec("beta", 0.0, "cubic gain: + beta w^3 (nondimensional)"),
+    ParameterSpec("gamma", 0.0, "quintic gain: - gamma w^5 (nondimensional)"),
+    ParameterSpec("force_limit", math.inf, "actuator saturation |f| <= force_limit "
+                  "(nondimensional force; .inf for none)", low=0.0),
+    ParameterSpec("enabled", True, "feedback closed at start (false: zero force until gains "
+                  "arrive)"),
+    ParameterSpec("displacement_limit", DEFAULT_DISPLACEMENT_LIMIT,
+                  "hard |w(x_s)| limit: above it the force is zero (W/h)", low=0.0),
+    ParameterSpec("cubic_output", 0, "output the nonlinear terms act on: 0 = w, 1 = w'",
+                  low=0, high=1),
+)
+
+
+def _config(values: dict) -> tuple[FeedbackLaw, bool, float]:
+    law = FeedbackLaw(a=values["a"], b=values["b"], beta=values["beta"], gamma=values["gamma"],
+                      force_limit=values["force_limit"], cubic_output=values["cubic_output"])
+    limit = require_range("displacement_limit", values["displacement_limit"], 0.0, math.inf,
+                          low_open=True, finite=False)
+    return law, values["enabled"], limit
+
+
+class ControllerNode(Node):
+    """Thin adapter over :class:`core.controller.FeedbackController`."""
+
+    def __init__(self):
+        super().__init__("controller")
+        self._parameters = ParameterTable(self, PARAMETERS, _config, self._apply_parameters)
+        law, enabled, limit = self._parameters.config
+        self._controller = FeedbackController(law, enabled=enabled, displacement_limit=limit)
+        self._command = ActuatorCommand()
+        self._publisher = self.create_publisher(ActuatorCommand, topics.COMMAND, topics.LOOP_QOS)
+        self.create_subscription(SensorSample, topics.SENSOR, self._on_sample, topics.LOOP_QOS)
+        self.create_subscription(FeedbackGains, topics.GAINS, self._on_gains, topics.LATCHED_QOS)
+        self._warned_rejected = False
+        self.get_logger().info(
+            f"controller ready: a={law.a:g} b={law.b:g} beta={law.beta:g} gamma={law.gamma:g} "
+            f"force_limit={law.force_limit:g} |w| limit={limit:g}")
+
+    def _apply_parameters(self, config) -> None:
+        law, enabled, limit = config
+        controller = self._controller
+        controller.displacement_limit = limit
+        controller.set_gains(law, enabled=enabled, sequence=controller.gains_sequence)
+
+    def _on_gains(self, msg: FeedbackGains) -> None:
+        try:
+            law = law_from_gains(msg, cubic_output=self._controller.law.cubic_output)
+            self._controller.set_gains(law, enabled=msg.enabled, sequence=msg.sequence,
+                                       kick_force=msg.kick_force, kick_samples=msg.kick_samples,
+                                       from_step=msg.apply_from_step)
+        except ParameterError as error:
+            self.get_logger().error(f"gains #{msg.sequence} rejected, keeping the previous "
+                                    f"gains: {error}")
+
+    def _on_sample(self, msg: SensorSample) -> None:
+        command = self._controller.answer(msg.step, msg.displacement, msg.slope)
+        if command is None:
+            return
+        if self._controller.rejected_samples and not self._warned_rejected:
+            self._warned_rejected = True
+            self.get_logger().warning(
+                f"non-finite sample at step {msg.step} (w={msg.displacement}, "
+                f"w'={msg.slope}): commanding zero force; further ones are only counted")
+        out = command_to_msg(command, self._command)
+        out.header.stamp = msg.header.stamp
+        out.header.frame_id = msg.header.frame_id
+        self._publisher.publish(out)
+
+    def destroy_node(self):
+        c = self._controller
+        self.get_logger().info(f"controller stopping: {c.rejected_samples} non-finite samples, "
+                               f"{c.stale_samples} stale samples, {c.limit_cuts} limit cuts, "
+                               f"{c.late_gains} gains that arrived after their step")
+        return super().destroy_node()
+
+
+def main(args=None):
+    """Console script ``controller``."""
+    raise SystemExit(run_node(ControllerNode, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""ROS-free numerical core of bifmorph; nothing here imports rclpy."""

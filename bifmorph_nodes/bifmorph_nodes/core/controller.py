@@ -1,0 +1,127 @@
+"""The controller's per-sample decision, independent of ROS.
+
+For every sensor sample the controller answers with one force: the feedback
+law (plus a probing kick while one is active), or zero when the feedback is
+cut, when the sample is not finite, or when ``|w|`` exceeds the hard
+displacement limit. Samples that are not newer than the last one answered
+are not answered at all (out of order or duplicated). This is the second of
+the two independent safety layers (the scheduler is the first, the plant's
+trip the last): whatever the scheduler asks, the force is clamped and cut
+here.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+from .feedback import FeedbackLaw
+from .validation import require_int, require_range, require_real
+
+
+class ForceSource(IntEnum):
+    """How a force was produced (values match ``ActuatorCommand.LAW_*``)."""
+
+    FEEDBACK = 0
+    CUT = 1
+    REJECTED_INPUT = 2
+    KICK = 3
+
+
+@dataclass(frozen=True)
+class ForceCommand:
+    """The controller's answer to sample ``step``."""
+
+    step: int
+    force: float
+    requested_force: float
+    saturated: bool
+    source: ForceSource
+    law: FeedbackLaw
+    gains_sequence: int
+
+
+class FeedbackController:
+    """Feedback law with kick, cut, non-finite rejection and a hard limit.
+
+    Parameters
+    ----------
+    law : FeedbackLaw
+        Initial gains and saturation.
+    enabled : bool
+        Whether the feedback starts closed.
+    displacement_limit : float
+        Hard limit on ``|w|`` at the sensor; above it the force is zero.
+    """
+
+    def __init__(self, law: FeedbackLaw, *, enabled: bool = True,
+                 displacement_limit: float = math.inf):
+        self.law = law
+        self.enabled = bool(enabled)
+        self.displacement_limit = require_range("displacement_limit", displacement_limit,
+                                                0.0, math.inf, low_open=True, finite=False)
+        self.gains_sequence = 0
+        self._kick_force = 0.0
+        self._kick_left = 0
+        self._last_step = -1
+        self._pending = None
+        self.late_gains = 0
+        self.rejected_samples = 0
+        self.stale_samples = 0
+        self.limit_cuts = 0
+
+    def set_gains(self, law: FeedbackLaw, *, enabled: bool, sequence: int,
+                  kick_force: float = 0.0, kick_samples: int = 0, from_step: int = 0) -> None:
+        """Switch to new gains from sample ``from_step`` on (at once if already past).
+
+        Scheduling the switch at a sample, rather than on arrival, keeps a
+        lockstep run deterministic: the sample at which the gains change
+        does not depend on transport delay or load. A kick lasts
+        ``kick_samples`` answered samples from the switch.
+        """
+        pending = (law, bool(enabled), require_int("sequence", sequence, minimum=0),
+                   require_real("kick_force", kick_force),
+                   require_int("kick_samples", kick_samples, minimum=0))
+        from_step = require_int("from_step", from_step, minimum=0)
+        if from_step <= self._last_step + 1:
+            if from_step and from_step <= self._last_step:
+                self.late_gains += 1
+            self._switch(*pending)
+        else:
+            self._pending = (from_step, pending)
+
+    def _switch(self, law, enabled, sequence, kick_force, kick_samples) -> None:
+        self.law, self.enabled, self.gains_sequence = law, enabled, sequence
+        self._kick_force, self._kick_left = kick_force, kick_samples
+        self._pending = None
+
+    def answer(self, step: int, y1: float, y2: float) -> ForceCommand | None:
+        """The force for sample ``step`` with outputs ``(y1, y2)``; None if stale."""
+        if step <= self._last_step:
+            self.stale_samples += 1
+            return None
+        self._last_step = step
+        if self._pending is not None and step >= self._pending[0]:
+            self._switch(*self._pending[1])
+        if not (math.isfinite(y1) and math.isfinite(y2)):
+            self.rejected_samples += 1
+            return self._zero(step, ForceSource.REJECTED_INPUT)
+        if abs(y1) > self.displacement_limit:
+            self.limit_cuts += 1
+            return self._zero(step, ForceSource.CUT)
+        if not self.enabled:
+            return self._zero(step, ForceSource.CUT)
+        requested = self.law.requested_force(y1, y2)
+        source = ForceSource.FEEDBACK
+        if self._kick_left > 0:
+            self._kick_left -= 1
+            requested += self._kick_force
+            source = ForceSource.KICK
+        limit = self.law.force_limit
+        saturated = abs(requested) > limit
+        force = math.copysign(limit, requested) if saturated else requested
+        return ForceCommand(step, force, requested, saturated, source, self.law,
+                            self.gains_sequence)
+
+    def _zero(self, step: int, source: ForceSource) -> ForceCommand:
+        return ForceCommand(step, 0.0, 0.0, False, source, self.law, self.gains_sequence)

@@ -1,0 +1,147 @@
+"""detector: accumulates boundary points and publishes damage estimates.
+
+Subscribes to ``boundary/points`` (transient-local, so a detector started
+late, or restarted after a crash, receives every point the scheduler found)
+and, after every new point, publishes on ``detector/estimate``:
+
+* a model-based estimate: the panel model's boundary fitted to the points
+  (level and location of a one-section stiffness loss, with standard
+  deviations and which locations the points can identify at all), and
+* a model-less estimate, when a measured healthy baseline is given
+  (``baseline_file``: JSON points of a previous run, e.g. the ``points`` of
+  ``bifmorph demo``'s summary, or a bag holding ``boundary/points``).
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+from bifmorph_msgs.msg import BoundaryPoint, DamageEstimate
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from . import topics
+from .conversions import estimate_to_msg
+from .core.identification import BoundaryObservation, PanelDamageIdentifier, compare_boundaries
+from .core.panel import PanelParameters
+from .core.stability import SampledLoop
+from .core.validation import BifmorphError, ParameterError
+from .node_main import run_node
+from .parameters import ParameterSpec, ParameterTable
+
+#: Both estimates (model-based and model-less) stay available to late joiners.
+ESTIMATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+PARAMETERS = (
+    ParameterSpec("sections", 80, "m of the baseline model", low=4, high=2000),
+    ParameterSpec("flow_velocity", 100.0, "lambda of the baseline model", low=0.0),
+    ParameterSpec("inplane_load", -math.pi ** 2, "R_x of the baseline model"),
+    ParameterSpec("poisson_ratio", 0.252, "nu of the baseline model", low=0.0, high=0.5),
+    ParameterSpec("mass_ratio", 0.01, "mu/M of the baseline model", low=0.0),
+    ParameterSpec("sensor_location", 0.5, "x_s of the baseline model", low=0.0, high=1.0),
+    ParameterSpec("actuator_location", 0.5, "x_a of the baseline model", low=0.0, high=1.0),
+    ParameterSpec("baseline_file", "", "measured healthy boundary (JSON list of points with "
+                  "a, b, a_lower, a_upper[, confidence_level]); empty: model-based only"),
+    ParameterSpec("min_points", 1, "points before the first estimate", low=1, high=1000),
+)
+
+
+def _config(values: dict) -> dict:
+    params = PanelParameters(
+        sections=values["sections"], flow_velocity=values["flow_velocity"],
+        inplane_load=values["inplane_load"], poisson_ratio=values["poisson_ratio"],
+        mass_ratio=values["mass_ratio"], sensor_location=values["sensor_location"],
+        actuator_location=values["actuator_location"])
+    baseline = load_baseline(values["baseline_file"]) if values["baseline_file"] else ()
+    return {**values, "panel": params, "baseline": baseline}
+
+
+def load_baseline(path: str) -> tuple[BoundaryObservation, ...]:
+    """Healthy boundary points from a JSON file: a list, or an object with ``points``."""
+    file = Path(path)
+    try:
+        data = json.loads(file.read_text())
+    except (OSError, ValueError) as error:
+        raise ParameterError(f"baseline_file {path!r} cannot be read as JSON: {error}") from None
+    points = data.get("points", data) if isinstance(data, dict) else data
+    try:
+        return tuple(BoundaryObservation.from_interval(
+            p["a"], p["b"], p["a_lower"], p["a_upper"], p.get("confidence_level", 0.95))
+            for p in points)
+    except (KeyError, TypeError) as error:
+        raise ParameterError(f"baseline_file {path!r}: every point needs a, b, a_lower, "
+                             f"a_upper ({error})") from None
+
+
+class DetectorNode(Node):
+    """Thin adapter over :mod:`core.identification`."""
+
+    def __init__(self):
+        super().__init__("detector")
+        self._parameters = ParameterTable(self, PARAMETERS, _config, self._on_parameters)
+        self._cfg = self._parameters.config
+        self._points: dict[tuple, BoundaryPoint] = {}
+        self._identifier: PanelDamageIdentifier | None = None
+        self._publisher = self.create_publisher(DamageEstimate, topics.ESTIMATE, ESTIMATE_QOS)
+        self.create_subscription(BoundaryPoint, topics.BOUNDARY, self._on_point,
+                                 topics.BOUNDARY_QOS)
+        self.get_logger().info(
+            f"detector ready: model-based on the m={self._cfg['sections']} panel"
+            + (f", model-less against {len(self._cfg['baseline'])} baseline points"
+               if self._cfg["baseline"] else ", no measured baseline (model-less off)"))
+
+    def _on_parameters(self, cfg: dict) -> None:
+        self._cfg = cfg
+        self._identifier = None
+        self._estimate()
+
+    def _on_point(self, msg: BoundaryPoint) -> None:
+        key = (msg.scenario, msg.index, msg.b, msg.a)
+        if key in self._points:
+            return
+        if not (math.isfinite(msg.a) and math.isfinite(msg.b) and msg.a_upper > msg.a_lower):
+            self.get_logger().warning(f"ignoring malformed boundary point: a={msg.a}, b={msg.b}, "
+                                      f"interval [{msg.a_lower}, {msg.a_upper}]")
+            return
+        if not 0 < msg.confidence_level < 1:  # e.g. NaN from the ramp strategy
+            msg.confidence_level = 0.95
+        self._points[key] = msg
+        self.get_logger().info(f"point {len(self._points)}: b = {msg.b:g}, a = {msg.a:.3f}")
+        self._estimate()
+
+    def _estimate(self) -> None:
+        points = list(self._points.values())
+        if len(points) < self._cfg["min_points"]:
+            return
+        scenario = points[-1].scenario
+        started = time.monotonic()
+        try:
+            if self._identifier is None:
+                loop = SampledLoop(points[-1].control_period)
+                self._identifier = PanelDamageIdentifier(self._cfg["panel"], loop)
+            results = [self._identifier.identify(points)]
+            if self._cfg["baseline"]:
+                results.append(compare_boundaries(points, self._cfg["baseline"]))
+        except BifmorphError as error:
+            self.get_logger().error(f"estimate failed with {len(points)} points: {error}")
+            return
+        for result in results:
+            msg = estimate_to_msg(result, scenario=scenario)
+            msg.header.stamp = self.get_clock().now().to_msg()
+            self._publisher.publish(msg)
+            self.get_logger().info(f"[{result.method}] {result.summary}")
+        self.get_logger().info(f"estimated from {len(points)} points in "
+                               f"{time.monotonic() - started:.1f} s")
+
+
+def main(args=None):
+    """Console script ``detector``."""
+    raise SystemExit(run_node(DetectorNode, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,51 @@
+"""The ``main`` every node shares: init, spin, clean shutdown.
+
+Follows demo_nodes_py: ``KeyboardInterrupt`` and ``ExternalShutdownException``
+end the spin quietly, ``finally`` destroys the node and shuts rclpy down, so
+Ctrl-C (SIGINT) and SIGTERM both finish files and release DDS resources. An
+invalid start-up parameter ends the process with exit code 2 and one line.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+
+import rclpy
+from rclpy.exceptions import (InvalidParameterTypeException,
+                              InvalidParameterValueException)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from .core.validation import ParameterError
+
+#: Longest wait inside one spin: with rclpy's own signal handlers off, a
+#: signal is handled by Python when the wait returns, so this bounds how long
+#: Ctrl-C or SIGTERM takes to be noticed.
+SIGNAL_POLL = 0.1
+
+
+def run_node(node_class, args=None) -> int:
+    """Create ``node_class()``, spin it until shutdown, return the exit code."""
+    # rclpy's own handlers would shut the context down before destroy_node could
+    # log or publish its last words; a plain KeyboardInterrupt keeps it valid
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM ends the spin like Ctrl-C
+    node = None
+    code = 0
+    try:
+        node = node_class()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=SIGNAL_POLL)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ParameterError, InvalidParameterValueException,
+            InvalidParameterTypeException) as error:
+        print(f"{node_class.__name__}: invalid parameter: {error}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

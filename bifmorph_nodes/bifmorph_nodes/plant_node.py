@@ -1,0 +1,354 @@
+"""plant: the simulated panel, sampled like a rig.
+
+Publishes ``sensor/sample`` (w and w' at x_s) every control period h and
+applies the latest ``actuator/command`` with a zero-order hold; publishes
+``/clock`` (1 s of ROS time = 1 nondimensional time unit tau), the full
+deflection ``plant/shape`` at a low rate and ``plant/status``.
+
+Modes:
+
+* ``lockstep`` (default): sample k+1 is computed only after the command
+  answering sample k arrived, so a run is deterministic whatever the load.
+  No command for ``command_timeout`` wall seconds puts the plant in the
+  SAFE state: zero force, a published fault, and the structure rings down
+  at ``safe_rate`` samples per wall second; a command answering the current
+  sample resumes lockstep.
+* ``real_time``: samples at ``real_time_factor / h`` per wall second; the
+  newest command is held, and a sample whose command had not arrived by the
+  next tick counts as late.
+
+Any ``|w|`` on the panel above ``hard_displacement_limit`` trips the plant:
+force cut for good (until ``reset`` via the damage-scenario service), fault
+published. A rig driver replaces this node by publishing and subscribing the
+same topics.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+from bifmorph_msgs.msg import ActuatorCommand, DeflectionShape, PlantStatus, SensorSample
+from bifmorph_msgs.srv import SetDamageScenario
+from builtin_interfaces.msg import Time
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from . import topics
+from .conversions import damage_regions_from_msgs
+from .core.panel import DamageRegion, PanelModel, PanelParameters
+from .core.sampled_plant import SampledPlant
+from .core.validation import ParameterError, require_choice, require_range
+from .node_main import run_node
+from .parameters import ParameterSpec, ParameterTable
+
+#: Default control period h: the sampled boundary lies 0.37 % from the
+#: continuous one (h = 0.001: 1.33 %, twice as fast; h = 0.002: 8.7 %).
+DEFAULT_CONTROL_PERIOD = 0.0005
+#: |w| anywhere on the panel that trips the plant (W/h): well above the
+#: designed limit cycle (~0.1) and the controller's cut (0.5).
+DEFAULT_HARD_LIMIT = 1.0
+MODES = ("lockstep", "real_time")
+
+PARAMETERS = (
+    ParameterSpec("model", "panel", "plant model: panel", constraints="one of: panel",
+                  read_only=True),
+    ParameterSpec("sections", 80, "finite-difference sections m (>= 4)", low=4, high=2000,
+                  read_only=True),
+    ParameterSpec("flow_velocity", 100.0, "dynamic pressure lambda (>= 0)", low=0.0),
+    ParameterSpec("inplane_load", -math.pi ** 2, "in-plane load R_x (negative: compression)"),
+    ParameterSpec("poisson_ratio", 0.252, "Poisson ratio nu in [0, 0.5)", low=0.0, high=0.5),
+    ParameterSpec("mass_ratio", 0.01, "flow mass ratio mu/M (>= 0)", low=0.0),
+    ParameterSpec("sensor_location", 0.5, "x_s in (0, 1)", low=0.0, high=1.0),
+    ParameterSpec("actuator_location", 0.5, "x_a in (0, 1)", low=0.0, high=1.0),
+    ParameterSpec("scenario", "healthy", "name of the damage scenario (for records)"),
+    ParameterSpec("damage_locations", [0.0], "centres of damaged regions, x in (0, 1); "
+                  "[0.0] with level 0 = healthy"),
+    ParameterSpec("damage_widths", [0.0125], "widths of damaged regions (x); one section "
+                  "at m = 80 is 0.0125"),
+    ParameterSpec("damage_levels", [0.0], "stiffness losses 1 - S_r in [0, 1)"),
+    ParameterSpec("control_period", DEFAULT_CONTROL_PERIOD, "sample period h (tau)",
+                  low=0.0, read_only=True),
+    ParameterSpec("substeps", 1, "integrator steps per sample", low=1, high=1000,
+                  read_only=True),
+    ParameterSpec("mode", "lockstep", "lockstep or real_time",
+                  constraints="one of: lockstep, real_time", read_only=True),
+    ParameterSpec("real_time_factor", 0.05, "real_time mode: simulated tau per wall second",
+                  low=0.0),
+    ParameterSpec("command_timeout", 1.0, "lockstep: wall seconds without a command before "
+                  "the SAFE state", low=0.0),
+    ParameterSpec("safe_rate", 500.0, "SAFE state: samples per wall second while ringing "
+                  "down with zero force", low=0.0),
+    ParameterSpec("sensor_noise", 0.0, "std of white noise on w and w' (W/h)", low=0.0),
+    ParameterSpec("noise_seed", 0, "seed of the sensor noise", low=0, high=2 ** 31),
+    ParameterSpec("hard_displacement_limit", DEFAULT_HARD_LIMIT,
+                  "trip when |w| anywhere exceeds it (W/h)", low=0.0),
+    ParameterSpec("shape_period", 0.02, "tau between deflection-shape messages", low=0.0),
+    ParameterSpec("status_period", 0.05, "tau between status messages", low=0.0),
+    ParameterSpec("clock_decimation", 10, "publish /clock every N samples", low=1, high=10000),
+)
+
+
+def damage_from_lists(locations, widths, levels) -> tuple[DamageRegion, ...]:
+    """Damage regions from three parallel parameter lists; level-0 entries are dropped."""
+    if not len(locations) == len(widths) == len(levels):
+        raise ParameterError(
+            f"damage_locations, damage_widths and damage_levels must have the same length, "
+            f"got {len(locations)}, {len(widths)}, {len(levels)}")
+    return tuple(DamageRegion(location=x, width=w, level=lv)
+                 for x, w, lv in zip(locations, widths, levels) if lv != 0.0)
+
+
+def _config(values: dict) -> dict:
+    require_choice("model", values["model"], ("panel",))
+    require_choice("mode", values["mode"], MODES)
+    params = PanelParameters(
+        sections=values["sections"], flow_velocity=values["flow_velocity"],
+        inplane_load=values["inplane_load"], poisson_ratio=values["poisson_ratio"],
+        mass_ratio=values["mass_ratio"], sensor_location=values["sensor_location"],
+        actuator_location=values["actuator_location"],
+        damage=damage_from_lists(values["damage_locations"], values["damage_widths"],
+                                 values["damage_levels"]))
+    for name in ("control_period", "real_time_factor", "command_timeout", "safe_rate",
+                 "hard_displacement_limit", "shape_period", "status_period"):
+        require_range(name, values[name], 0.0, math.inf, low_open=True)
+    require_range("sensor_noise", values["sensor_noise"], 0.0, math.inf)
+    return {**values, "panel": params}
+
+
+def sim_time_msg(tau: float) -> Time:
+    """ROS time for nondimensional time ``tau`` (1 s per unit)."""
+    sec = math.floor(tau)
+    return Time(sec=int(sec), nanosec=min(int(round((tau - sec) * 1e9)), 999_999_999))
+
+
+class PlantNode(Node):
+    """Thin adapter over :class:`core.sampled_plant.SampledPlant`."""
+
+    def __init__(self):
+        super().__init__("plant")
+        self._parameters = ParameterTable(self, PARAMETERS, _config, self._on_parameters)
+        cfg = self._parameters.config
+        self._cfg = cfg
+        self._build_plant(cfg["panel"])
+        self._state = PlantStatus.STATE_RUNNING
+        self._fault = ""
+        self._counts = {"late": 0, "stale": 0, "rejected": 0}
+        self._force = 0.0
+        self._answered = True  # real time: did the command for the last sample arrive?
+        self._last_command_wall = time.monotonic()
+        self._started = False
+        self._sample_msg = SensorSample()
+        self._clock_msg = Clock()
+
+        self._sample_pub = self.create_publisher(SensorSample, topics.SENSOR, topics.LOOP_QOS)
+        self._clock_pub = self.create_publisher(Clock, topics.CLOCK, 10)
+        self._shape_pub = self.create_publisher(DeflectionShape, topics.SHAPE, topics.MONITOR_QOS)
+        self._status_pub = self.create_publisher(PlantStatus, topics.PLANT_STATUS,
+                                                 topics.LATCHED_QOS)
+        self.create_subscription(ActuatorCommand, topics.COMMAND, self._on_command,
+                                 topics.LOOP_QOS)
+        self.create_service(SetDamageScenario, topics.SET_DAMAGE_SCENARIO, self._on_set_scenario)
+        if cfg["mode"] == "real_time":
+            period = cfg["control_period"] / cfg["real_time_factor"]
+            self._tick = self.create_timer(period, self._on_real_time_tick)
+        else:
+            self._watchdog = self.create_timer(0.05, self._on_watchdog)
+            self._safe_timer = None
+        # lockstep: the first sample starts the loop once the controller listens
+        self._start_timer = self.create_timer(0.1, self._on_start)
+        self.get_logger().info(
+            f"plant ready: panel m={cfg['sections']}, h={cfg['control_period']:g}, "
+            f"mode={cfg['mode']}, scenario={cfg['scenario']!r}, damage={self._describe()}")
+
+    # -- model -----------------------------------------------------------------------
+
+    def _build_plant(self, params: PanelParameters, keep_state: bool = False) -> None:
+        old = getattr(self, "_plant", None)
+        self._panel = PanelModel(params)
+        cfg = self._cfg
+        self._plant = SampledPlant(self._panel, cfg["control_period"],
+                                   substeps=cfg["substeps"], sensor_noise=cfg["sensor_noise"],
+                                   seed=cfg["noise_seed"])
+        if keep_state and old is not None:
+            self._plant.state = old.state
+            self._plant.step = old.step
+        self._shape_every = max(1, round(cfg["shape_period"] / cfg["control_period"]))
+        self._status_every = max(1, round(cfg["status_period"] / cfg["control_period"]))
+
+    def _describe(self) -> str:
+        damage = self._panel.params.damage
+        return ", ".join(f"{r.level:.0%} at x={r.location:g} (width {r.width:g})"
+                         for r in damage) or "none"
+
+    def _on_parameters(self, cfg: dict) -> None:
+        self._cfg = cfg
+        if cfg["panel"] != self._panel.params:
+            self._build_plant(cfg["panel"], keep_state=True)
+            self.get_logger().info(f"plant model changed: damage={self._describe()}")
+
+    def _on_set_scenario(self, request, response):
+        p = self._panel.params
+        try:
+            xs = p.sensor_location if math.isnan(request.sensor_location) \
+                else request.sensor_location
+            xa = p.actuator_location if math.isnan(request.actuator_location) \
+                else request.actuator_location
+            params = PanelParameters(
+                sections=p.sections, flow_velocity=p.flow_velocity, inplane_load=p.inplane_load,
+                poisson_ratio=p.poisson_ratio, mass_ratio=p.mass_ratio, sensor_location=xs,
+                actuator_location=xa, damage=damage_regions_from_msgs(request.regions))
+        except ParameterError as error:
+            response.success, response.message = False, str(error)
+            return response
+        self._cfg = {**self._cfg, "scenario": request.scenario or "unnamed", "panel": params}
+        self._build_plant(params, keep_state=True)
+        if self._state == PlantStatus.STATE_TRIPPED:
+            self._plant.reset()
+            self._set_state(PlantStatus.STATE_RUNNING, "")
+        response.success = True
+        response.message = f"scenario {self._cfg['scenario']!r}: damage {self._describe()}"
+        self.get_logger().info(response.message)
+        self._publish_status()
+        return response
+
+    # -- loop --------------------------------------------------------------------------
+
+    def _on_start(self) -> None:
+        if self._sample_pub.get_subscription_count() == 0:
+            return  # nobody to answer yet (lockstep would wait anyway)
+        self._start_timer.cancel()
+        self._started = True
+        self._last_command_wall = time.monotonic()
+        self._publish_sample()
+        self._publish_status()
+
+    def _on_command(self, msg: ActuatorCommand) -> None:
+        if msg.step != self._plant.step:
+            self._counts["stale"] += 1
+            return
+        force = msg.force
+        if not math.isfinite(force):
+            self._counts["rejected"] += 1
+            force = 0.0
+        self._last_command_wall = time.monotonic()
+        if self._cfg["mode"] == "real_time":
+            self._force, self._answered = force, True
+            return
+        if self._state == PlantStatus.STATE_SAFE:
+            self._leave_safe()
+        if self._state == PlantStatus.STATE_TRIPPED:
+            force = 0.0
+        self._advance(force)
+
+    def _advance(self, force: float) -> None:
+        try:
+            self._plant.advance(force)
+        except FloatingPointError as error:
+            self._trip(str(error))
+            self._plant.reset()
+        if self._plant.max_abs_displacement > self._cfg["hard_displacement_limit"] and \
+                self._state != PlantStatus.STATE_TRIPPED:
+            self._trip(f"|w| = {self._plant.max_abs_displacement:.3g} exceeded the hard limit "
+                       f"{self._cfg['hard_displacement_limit']:g}")
+        self._publish_sample()
+
+    def _publish_sample(self) -> None:
+        plant, msg = self._plant, self._sample_msg
+        y1, y2 = plant.read()
+        stamp = sim_time_msg(plant.time)
+        msg.header.stamp = stamp
+        msg.step = plant.step
+        msg.sim_time = plant.time
+        msg.displacement, msg.slope = y1, y2
+        msg.sensor_location = self._panel.params.sensor_location
+        msg.control_period = plant.period
+        self._sample_pub.publish(msg)
+        k = plant.step
+        if k % self._cfg["clock_decimation"] == 0:
+            self._clock_msg.clock = stamp
+            self._clock_pub.publish(self._clock_msg)
+        if k % self._shape_every == 0:
+            self._publish_shape(stamp)
+        if k % self._status_every == 0:
+            self._publish_status()
+
+    def _publish_shape(self, stamp) -> None:
+        plant = self._plant
+        msg = DeflectionShape()
+        msg.header.stamp = stamp
+        msg.step, msg.sim_time = plant.step, plant.time
+        msg.x = self._panel.node_positions.tolist()
+        msg.w = self._panel.deflection(plant.state).tolist()
+        msg.velocity = [0.0, *plant.state[self._panel.dof:].tolist(), 0.0]
+        self._shape_pub.publish(msg)
+
+    def _publish_status(self) -> None:
+        plant = self._plant
+        msg = PlantStatus(state=self._state, step=plant.step, sim_time=plant.time,
+                          mode=PlantStatus.MODE_REAL_TIME if self._cfg["mode"] == "real_time"
+                          else PlantStatus.MODE_LOCKSTEP,
+                          late_commands=self._counts["late"],
+                          stale_commands=self._counts["stale"],
+                          rejected_commands=self._counts["rejected"],
+                          max_abs_displacement=plant.max_abs_displacement,
+                          fault=self._fault, scenario=self._cfg["scenario"])
+        msg.header.stamp = sim_time_msg(plant.time)
+        self._status_pub.publish(msg)
+
+    # -- faults ------------------------------------------------------------------------
+
+    def _set_state(self, state: int, fault: str) -> None:
+        self._state, self._fault = state, fault
+        self._publish_status()
+
+    def _trip(self, reason: str) -> None:
+        self.get_logger().error(f"TRIPPED at t={self._plant.time:.4f}: {reason}; force cut")
+        self._set_state(PlantStatus.STATE_TRIPPED, reason)
+
+    def _on_watchdog(self) -> None:
+        if not self._started or self._state != PlantStatus.STATE_RUNNING:
+            return
+        waited = time.monotonic() - self._last_command_wall
+        if waited > self._cfg["command_timeout"]:
+            reason = (f"no actuator command for sample {self._plant.step} in {waited:.2f} s "
+                      f"(timeout {self._cfg['command_timeout']:g} s): SAFE, zero force")
+            self.get_logger().error(reason)
+            self._set_state(PlantStatus.STATE_SAFE, reason)
+            self._safe_timer = self.create_timer(1.0 / self._cfg["safe_rate"], self._on_safe_tick)
+
+    def _on_safe_tick(self) -> None:
+        self._advance(0.0)
+
+    def _leave_safe(self) -> None:
+        if self._safe_timer is not None:
+            self._safe_timer.cancel()
+            self.destroy_timer(self._safe_timer)
+            self._safe_timer = None
+        self.get_logger().info(f"commands are back at sample {self._plant.step}: lockstep resumed")
+        self._set_state(PlantStatus.STATE_RUNNING, "")
+
+    def _on_real_time_tick(self) -> None:
+        if not self._started:
+            return
+        if not self._answered:
+            self._counts["late"] += 1
+        self._answered = False
+        force = 0.0 if self._state == PlantStatus.STATE_TRIPPED else self._force
+        self._advance(force)
+
+    def destroy_node(self):
+        c = self._counts
+        self.get_logger().info(
+            f"plant stopping at t={self._plant.time:.4f} (step {self._plant.step}): "
+            f"{c['late']} late, {c['stale']} stale, {c['rejected']} rejected commands, "
+            f"max |w| {self._plant.max_abs_displacement:.3g}")
+        return super().destroy_node()
+
+
+def main(args=None):
+    """Console script ``plant``."""
+    raise SystemExit(run_node(PlantNode, args))
+
+
+if __name__ == "__main__":
+    main()

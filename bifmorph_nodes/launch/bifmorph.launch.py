@@ -1,0 +1,40 @@
+"""Launch the bifmorph node set on a regular ROS 2 Jazzy install.
+
+    ros2 launch bifmorph_nodes bifmorph.launch.py [scenario:=mid10] [monitor:=false]
+
+Every node is its own process with ``config/bifmorph.yaml`` and, for a
+damaged scenario, ``config/scenario_<name>.yaml``. Where ros2launch is not
+available, ``python -m bifmorph_nodes.launcher`` does the same.
+"""
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+NODE_SET = ('recorder', 'monitor', 'detector', 'scheduler', 'controller', 'plant')
+
+
+def _nodes(context):
+    config = os.path.join(get_package_share_directory('bifmorph_nodes'), 'config')
+    files = [os.path.join(config, 'bifmorph.yaml')]
+    scenario = LaunchConfiguration('scenario').perform(context)
+    if scenario != 'healthy':
+        files.append(os.path.join(config, f'scenario_{scenario}.yaml'))
+    return [
+        Node(package='bifmorph_nodes', executable=name, name=name, parameters=files,
+             output='screen', condition=IfCondition(LaunchConfiguration(name)))
+        for name in NODE_SET
+    ]
+
+
+def generate_launch_description():
+    arguments = [DeclareLaunchArgument('scenario', default_value='healthy',
+                                       description='healthy, or config/scenario_<name>.yaml')]
+    arguments += [DeclareLaunchArgument(name, default_value='true',
+                                        description=f'start the {name} node')
+                  for name in NODE_SET]
+    return LaunchDescription([*arguments, OpaqueFunction(function=_nodes)])

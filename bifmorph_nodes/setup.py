@@ -1,0 +1,45 @@
+"""Build description of the ``bifmorph_nodes`` ament_python package.
+
+``CONSOLE_SCRIPTS`` is the single list of executables; each one is installed
+to ``lib/bifmorph_nodes`` (see ``setup.cfg``) so that
+``ros2 run bifmorph_nodes <name>`` finds it. ``tests/test_install_layout.py``
+reads this list, so add a node here and nowhere else.
+"""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = 'bifmorph_nodes'
+
+CONSOLE_SCRIPTS = [
+    'bifmorph = bifmorph_nodes.cli:main',
+    'recorder = bifmorph_nodes.recorder_node:main',
+    'replay = bifmorph_nodes.replay_node:main',
+    'plant = bifmorph_nodes.plant_node:main',
+    'controller = bifmorph_nodes.controller_node:main',
+    'scheduler = bifmorph_nodes.scheduler_node:main',
+    'detector = bifmorph_nodes.detector_node:main',
+    'monitor = bifmorph_nodes.monitor_node:main',
+]
+
+setup(
+    name=PACKAGE_NAME,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'tests', 'tests.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE_NAME}']),
+        (f'share/{PACKAGE_NAME}', ['package.xml']),
+        (f'share/{PACKAGE_NAME}/launch', sorted(glob('launch/*.py'))),
+        (f'share/{PACKAGE_NAME}/config', sorted(glob('config/*.yaml'))),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='bifmorph developers',
+    maintainer_email='bifmorph@example.com',
+    description='Nodes of bifmorph: damage detection from a feedback-driven Hopf bifurcation',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': CONSOLE_SCRIPTS,
+    },
+)

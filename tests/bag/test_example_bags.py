@@ -1,0 +1,98 @@
+"""The example bags in bags/ (recorded by scripts/record_example_bags.sh).
+
+Skipped until the bags exist. For each bag: it is finished and indexed,
+``bifmorph bag analyze`` re-detects the recorded boundary points from the
+recorded samples and gains (exit 0), |w| at the sensor never reached the
+plant's hard limit, and replaying the boundary points into a fresh detector
+reproduces the recorded damage estimate.
+"""
+from __future__ import annotations
+
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from bifmorph_nodes.bag.reader import open_bag
+
+BAGS = Path(__file__).resolve().parents[2] / "bags"
+EXAMPLES = ("healthy_sweep", "mid10_sweep")
+#: plant.hard_displacement_limit in config/bifmorph.yaml (W/h).
+HARD_LIMIT = 1.0
+
+
+def example(name: str) -> Path:
+    path = BAGS / name
+    if not (path / "metadata.yaml").is_file():
+        pytest.skip(f"{path} not recorded yet (scripts/record_example_bags.sh)")
+    return path
+
+
+def of_type(bag_dir: Path, type_name: str) -> list:
+    """Decoded messages of one type, in receive order."""
+    return [m for m in open_bag(bag_dir).messages(decode=True) if m.type == type_name]
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_example_bag_is_finished_and_reanalysis_agrees(name):
+    path = example(name)
+    summary = open_bag(path).summary()
+    assert not summary.recovered and summary.message_count > 0
+    counts = {t.type: t.message_count for t in summary.topics}
+    assert counts.get("bifmorph_msgs/msg/BoundaryPoint", 0) > 0
+    done = subprocess.run(["bifmorph", "bag", "analyze", str(path)], capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_displacement_never_reached_the_hard_limit(name):
+    path = example(name)
+    samples = of_type(path, "bifmorph_msgs/msg/SensorSample")
+    assert samples
+    assert max(abs(m.decoded.displacement) for m in samples) < HARD_LIMIT
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_replayed_points_give_a_fresh_detector_the_recorded_estimate(
+        name, node_process, ros_context):
+    import rclpy
+
+    from bifmorph_msgs.msg import DamageEstimate
+    from bifmorph_nodes import topics
+    from bifmorph_nodes.launcher import config_path
+
+    path = example(name)
+    recorded = of_type(path, "bifmorph_msgs/msg/DamageEstimate")
+    points = of_type(path, "bifmorph_msgs/msg/BoundaryPoint")
+    if not recorded:
+        pytest.skip(f"{name} holds no DamageEstimate")
+    want = recorded[-1].decoded
+    node = rclpy.create_node("estimate_listener")
+    estimates = []
+    node.create_subscription(DamageEstimate, topics.ESTIMATE, estimates.append,
+                             topics.LATCHED_QOS)
+    executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        node_process("detector", params_file=config_path("bifmorph.yaml"))
+        node_process("replay", params={"bag": str(path), "include": ".*/boundary/points",
+                                       "rate": 1000.0, "wait_for_subscribers": 1,
+                                       "delay": 0.2})
+        deadline = time.monotonic() + 300.0
+        while time.monotonic() < deadline and not any(
+                e.points_used == len(points) for e in estimates):
+            time.sleep(0.2)
+    finally:
+        executor.shutdown()
+        spinner.join(timeout=5.0)
+        node.destroy_node()
+    got = next(e for e in estimates if e.points_used == len(points))
+    assert got.damage_detected == want.damage_detected
+    assert got.best_location == pytest.approx(want.best_location, abs=1e-9)
+    assert got.best_level == pytest.approx(want.best_level, rel=1e-6, abs=1e-9)
+    assert got.best_level_std == pytest.approx(want.best_level_std, rel=1e-6, abs=1e-12)

@@ -1,0 +1,97 @@
+"""Shared fixtures: ROS isolation per test, an rclpy context, node processes.
+
+Every test runs on its own ``ROS_DOMAIN_ID`` (held with a lock file in the
+temporary directory for the test's duration, so concurrent pytest runs on
+this machine never share a domain) with discovery limited to localhost.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import itertools
+import os
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from bifmorph_nodes.testing import MAX_DOMAIN_ID, NodeProcess
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+INSTALL_PREFIX = REPO_ROOT / 'ros_ws' / 'install'
+
+_DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / 'bifmorph-ros-domains'
+_domain_counter = itertools.count()
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    # Keep ROS log files out of ~/.ros for the whole session.
+    os.environ.setdefault('ROS_LOG_DIR', tempfile.mkdtemp(prefix='bifmorph-ros-log-'))
+
+
+def _acquire_domain() -> tuple[int, int]:
+    """Lock and return a free domain id in 1..MAX_DOMAIN_ID (and the lock's fd)."""
+    _DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    start = (os.getpid() * 7 + next(_domain_counter)) % MAX_DOMAIN_ID
+    for offset in range(MAX_DOMAIN_ID):
+        domain_id = (start + offset) % MAX_DOMAIN_ID + 1
+        fd = os.open(_DOMAIN_LOCK_DIR / f'{domain_id}.lock', os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        return domain_id, fd
+    raise RuntimeError(f'all ROS domain ids 1..{MAX_DOMAIN_ID} are in use by other test runs')
+
+
+@pytest.fixture(autouse=True)
+def ros_domain_id(monkeypatch: pytest.MonkeyPatch) -> int:
+    """This test's own ROS_DOMAIN_ID (also exported), with localhost-only discovery."""
+    domain_id, fd = _acquire_domain()
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    try:
+        yield domain_id
+    finally:
+        os.close(fd)  # releases the lock
+
+
+@pytest.fixture
+def ros_context(ros_domain_id: int):
+    """rclpy's default context, initialised on this test's domain; shut down afterwards.
+
+    Nodes created without an explicit ``context`` use it.
+    """
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(domain_id=ros_domain_id, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        yield rclpy.get_default_context()
+    finally:
+        rclpy.try_shutdown()
+
+
+@pytest.fixture
+def node_process(ros_domain_id: int, tmp_path: Path):
+    """Factory: ``node_process('plant', params={...})`` starts a NodeProcess.
+
+    The process runs on this test's domain and logs to ``tmp_path/<name>-<n>.log``;
+    every process still running at the end of the test is interrupted, then killed.
+    Keyword arguments are those of :class:`bifmorph_nodes.testing.NodeProcess`.
+    """
+    started: list[NodeProcess] = []
+
+    def start(executable: str | os.PathLike, **kwargs) -> NodeProcess:
+        kwargs.setdefault('domain_id', ros_domain_id)
+        kwargs.setdefault('log_path', tmp_path / f'{Path(executable).name}-{len(started)}.log')
+        process = NodeProcess(executable, **kwargs)
+        started.append(process)
+        return process.start()
+
+    try:
+        yield start
+    finally:
+        for process in reversed(started):
+            process.close()
