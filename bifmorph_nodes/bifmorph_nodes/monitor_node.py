@@ -34,6 +34,7 @@ callback. On shutdown the node logs its own cost per message.
 from __future__ import annotations
 
 import math
+import os
 import signal
 import time
 from dataclasses import dataclass
@@ -98,6 +99,8 @@ PARAMETERS = (
                   read_only=True),
     ParameterSpec("recording_id", "", "Rerun recording id; processes sharing it merge "
                   "(empty: random)", read_only=True),
+    ParameterSpec("niceness", 19, "nice value of every monitor thread (0: normal priority; "
+                  "19: the closed loop always runs first)", low=0, high=19, read_only=True),
     ParameterSpec("flush_period", 0.1, "wall s between batches of samples/commands",
                   low=0.01, high=2.0, read_only=True),
     ParameterSpec("portrait_period", 0.5, "wall s between redraws of the limit cycle",
@@ -137,6 +140,7 @@ class MonitorConfig:
 
     sink: SinkConfig
     recording_id: str
+    niceness: int
     flush_period: float
     portrait_period: float
     portrait_samples: int
@@ -161,6 +165,7 @@ def build_config(values: dict) -> MonitorConfig:
         sink=SinkConfig(kind=values["sink"], path=values["path"], url=values["url"],
                         grpc_port=values["grpc_port"], web_port=values["web_port"]),
         recording_id=values["recording_id"],
+        niceness=require_int("niceness", values["niceness"], minimum=0, maximum=19),
         flush_period=require_positive("flush_period", values["flush_period"]),
         portrait_period=require_positive("portrait_period", values["portrait_period"]),
         portrait_samples=require_int("portrait_samples", values["portrait_samples"],
@@ -237,6 +242,24 @@ def estimate_from_msg(msg: DamageEstimate) -> DamageSnapshot:
         points_used=msg.points_used, summary=msg.summary)
 
 
+def lower_priority(niceness: int) -> str:
+    """Set the nice value of every thread of this process; returns an error or ''.
+
+    On Linux niceness is per thread, and the DDS threads exist before the
+    node does, so each task in ``/proc/self/task`` is reniced; threads started
+    later (Rerun's, the boundary process) inherit it from the main thread.
+    Without it, the monitor's threads waking on every sample compete with the
+    plant and controller for the two cores at exactly the loop's critical moments.
+    """
+    try:
+        for task in os.listdir("/proc/self/task"):
+            if os.getpriority(os.PRIO_PROCESS, int(task)) < niceness:
+                os.setpriority(os.PRIO_PROCESS, int(task), niceness)
+    except OSError as error:
+        return f"could not renice the monitor to {niceness}: {error}"
+    return ""
+
+
 # -- the node ---------------------------------------------------------------------------------
 
 class MonitorNode(Node):
@@ -247,6 +270,9 @@ class MonitorNode(Node):
         self._parameters = ParameterTable(self, PARAMETERS, build_config)
         cfg = self._parameters.config
         self._config = cfg
+        failure = lower_priority(cfg.niceness)
+        if failure:
+            self.get_logger().warning(failure)
         self._received: dict[str, int] = {}
         self._drain_seconds = 0.0
         self._drained = 0
@@ -374,6 +400,7 @@ class MonitorNode(Node):
             elif request is self._config.boundary:
                 self.views.predicted_boundary(result, f"{request.label}, "
                                               f"b in {list(request.b_range)}")
+                self.get_logger().info(f"predicted boundary: {len(result)} points")
             else:
                 self.views.damaged_fit(request.sim_time, result, request.label)
 

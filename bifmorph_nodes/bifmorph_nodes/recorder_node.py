@@ -43,6 +43,10 @@ from .parameters import ParameterSpec, ParameterTable
 #: that is ~30 messages per wake-up, cheap for both threads.
 WRITER_POLL_INTERVAL = 0.01
 
+#: Most messages one callback takes from its subscription after the one it
+#: was called with (bounded so one busy topic cannot starve the timers).
+DRAIN_BATCH = 200
+
 #: Bytes per megabyte for ``split_size``.
 MEGABYTE = 1_000_000
 
@@ -64,8 +68,9 @@ PARAMETERS = (
                   read_only=True),
     ParameterSpec("split_duration", 0.0, "start a new file after this long (s); 0: never",
                   low=0.0, read_only=True),
-    ParameterSpec("queue_depth", 1000, "history depth of each subscription (messages): deep "
-                  "enough that a busy executor never overwrites one", low=1, read_only=True),
+    ParameterSpec("queue_depth", 10000, "history depth of each subscription (messages): deep "
+                  "enough that a busy executor never overwrites one (5 s at 2000 msg/s)",
+                  low=1, read_only=True),
     ParameterSpec("discovery_period", 0.5, "seconds between looks for new topics (s)",
                   low=0.01, read_only=True),
     ParameterSpec("status_period", 5.0, "seconds between status log lines (s); 0: none",
@@ -217,18 +222,31 @@ class RecorderNode(Node):
         append = self._queue.append
         observe = counter.observe
 
-        def on_message(data: bytes, info: dict) -> None:
+        def record(data: bytes, info: dict) -> None:
             sequence = info.get("publication_sequence_number") or 0
             append((topic, data, info["received_timestamp"], info["source_timestamp"],
                     sequence))
             observe(sequence)
 
+        def on_message(data: bytes, info: dict) -> None:
+            record(data, info)
+            # Take what else is waiting now: one executor round per message
+            # would cost a wait-set rebuild per message.
+            handle = subscription.handle
+            with handle:
+                for _ in range(DRAIN_BATCH):
+                    taken = handle.take_message(msg_class, True)
+                    if taken is None:
+                        break
+                    record(*taken)
+
         events = SubscriptionEventCallbacks(message_lost=lambda event: counter.lost(
             event.total_count_change))
         depth = self._parameters.config.queue_depth
-        self._raw_subscriptions[topic] = self.create_subscription(
+        subscription = self.create_subscription(
             msg_class, topic, on_message, request_for_offers(offers, depth), raw=True,
             event_callbacks=events)
+        self._raw_subscriptions[topic] = subscription
         self.get_logger().info(f"recording {topic} ({type_name})")
 
     # -- status ---------------------------------------------------------------------

@@ -4,6 +4,7 @@ Every located point is checked against the sampled-loop Hopf point of the
 same plant and period from the eigenvalue analysis (``boundary.hopf_point``
 with ``SampledLoop(h)``), and the simulated time it took is asserted.
 """
+import functools
 import math
 
 import pytest
@@ -42,6 +43,12 @@ def panel40():
     return PanelModel(PanelParameters(sections=40))
 
 
+@functools.cache
+def predicted_a(sections: int, b: float) -> float:
+    """The sampled-loop Hopf point (zero-order hold, period H) of the healthy panel."""
+    return hopf_point(PanelModel(PanelParameters(sections=sections)), b, SampledLoop(H)).a
+
+
 def sweep(plant, config, *, hold="zoh", max_time=400.0):
     sim = SampledLoopSimulation(plant, FeedbackLaw(), H, hold=hold)
     scheduler = SweepScheduler(config)
@@ -57,7 +64,7 @@ def phases(events):
 @pytest.mark.parametrize("hold", ["integrator", "zoh"])
 def test_margin_sweep_finds_the_b0_hopf_point_of_the_default_panel(panel80, hold):
     """m = 80, h = 0.0005, b = 0: within 0.1 % of the sampled-loop prediction, in < 25 tau."""
-    predicted = hopf_point(panel80, 0.0, SampledLoop(H)).a
+    predicted = predicted_a(80, 0.0)
     config = SweepConfig(b_values=(0.0,))
     scheduler, sim, events, points = sweep(panel80, config, hold=hold)
     assert scheduler.phase == "done"
@@ -78,7 +85,7 @@ def test_margin_sweep_finds_the_b0_hopf_point_of_the_default_panel(panel80, hold
 
 
 def test_linear_design_is_confirmed_by_the_growth_rate(panel40):
-    predicted = hopf_point(panel40, 0.0, SampledLoop(H)).a
+    predicted = predicted_a(40, 0.0)
     config = SweepConfig(b_values=(0.0,), beta=0.0, gamma=0.0)
     scheduler, sim, events, points = sweep(panel40, config)
     (point,) = points
@@ -95,7 +102,7 @@ def test_several_b_values_each_recovered_before_the_next(panel40):
     _, sim, events, points = sweep(panel40, SweepConfig(b_values=b_values), max_time=600.0)
     assert [p.b for p in points] == list(b_values)
     for point in points:
-        predicted = hopf_point(panel40, point.b, SampledLoop(H)).a
+        predicted = predicted_a(40, point.b)
         assert abs(point.a / predicted - 1) < 5e-4, point
         assert point.a_lower <= predicted <= point.a_upper
     assert phases(events).count("recovering") == 2
@@ -104,7 +111,7 @@ def test_several_b_values_each_recovered_before_the_next(panel40):
 
 def test_ramp_reports_a_late_onset_and_costs_more(panel40):
     """The paper's ramp at 0.1 % increments: onset past the true point (slow passage)."""
-    predicted = hopf_point(panel40, 0.0, SampledLoop(H)).a
+    predicted = predicted_a(40, 0.0)
     config = SweepConfig(b_values=(0.0,), strategy="ramp", a_start=0.98 * predicted,
                          ramp_step=-0.001 * abs(predicted), ramp_dwell=5.0)
     _, _, events, points = sweep(panel40, config, max_time=400.0)
@@ -126,9 +133,7 @@ def drive(plant, config, samples):
         events = scheduler.on_sample(sim.step_count, sim.time, y1, y2)
         for event in pending:
             if isinstance(event, GainsCommand):
-                sim.set_gains(FeedbackLaw(event.a, event.b, event.beta, event.gamma,
-                                          event.force_limit),
-                              enabled=event.enabled, kick_force=event.kick_force,
+                sim.set_gains(event.law(), enabled=event.enabled, kick_force=event.kick_force,
                               kick_samples=event.kick_samples)
         pending = events
         records.append((sim.step_count, abs(y1), events))
@@ -201,7 +206,7 @@ def test_start_stop_status():
     ("recovery", "wait", "recovery must be one of cut, fold"),
     ("recovery_margin", 1.5, "recovery_margin must lie in"),
     ("confidence_level", 1.0, "confidence_level must lie in"),
-    ("gamma", -1.0, "gamma must be >= 0"),
+    ("beta", math.inf, "beta must be finite"),
     ("force_limit", 0.0, "force_limit must be > 0"),
     ("mode_band", (50.0, 10.0), "mode_band must be"),
     ("a_start", math.nan, "a_start must be finite"),

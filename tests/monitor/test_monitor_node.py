@@ -149,7 +149,10 @@ def test_monitor_process_writes_every_view_and_survives_malformed_input(
         source.wait_for_subscribers(timeout=10.0)
         time.sleep(1.5)  # past silence_report: every topic is reported missing once
         publish_stream(source.pubs)
-        time.sleep(1.5)  # the last drain (0.1 s) and the boundary process (~1 s)
+        deadline = time.monotonic() + 20.0  # the boundary process runs at nice 19
+        while "predicted boundary:" not in monitor.log() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(0.5)  # the last drain (every 0.1 s)
     finally:
         source.close()
     started = time.monotonic()

@@ -81,6 +81,11 @@ MIN_REFINE_LEVEL = 0.01
 #: Larger linear estimates are implausible (a location that needs them is far
 #: from the data anyway) and are not refined.
 MAX_REFINE_LEVEL = 0.5
+#: Only candidates whose linear chi-square is within this many identifiable-set
+#: thresholds of the best are refined (the nonlinear correction is small: it
+#: cannot move a far candidate to the top, and each refinement costs a Hopf
+#: solve per point).
+REFINE_WINDOW = 4.0
 #: Newton iterations (and relative tolerance on a) of the model Hopf solve; 1e-8
 #: is far below the measurement sigma (~5e-4 relative) and above eigenvalue noise.
 TRACK_MAXITER = 12
@@ -759,8 +764,12 @@ class PanelDamageIdentifier:
         identifiable = (np.abs(sens) * self.reference_level / sigma[:, None]).max(axis=0) \
             > self.identifiability_factor
 
+        n = len(obs)
+        window = REFINE_WINDOW * stats.chi2.ppf(SET_CONFIDENCE, 1) * max(
+            1.0, chi2.min() / (n - 1) if n > 1 else 1.0)
         order = [j for j in np.argsort(chi2) if identifiable[j]
-                 and MIN_REFINE_LEVEL <= levels[j] <= MAX_REFINE_LEVEL][: self.refine_candidates]
+                 and MIN_REFINE_LEVEL <= levels[j] <= MAX_REFINE_LEVEL
+                 and chi2[j] - chi2.min() <= window][: self.refine_candidates]
         best_resid = {}
         for j in order:
             try:
@@ -769,7 +778,6 @@ class PanelDamageIdentifier:
             except ConvergenceError:
                 continue  # the model has no Hopf point near the prediction: keep the linear fit
         best = int(np.argmin(chi2))
-        n = len(obs)
         reduced = chi2[best] / (n - 1) if n > 1 else 1.0
         threshold = stats.chi2.ppf(SET_CONFIDENCE, 1) * max(1.0, reduced)
         delta = chi2 - chi2[best]

@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .criticality import DEFAULT_BETA, DEFAULT_FORCE_LIMIT, DEFAULT_GAMMA
+from .feedback import FeedbackLaw
 from .onset import (
     BOOTSTRAP_REPLICATES,
     JumpDetector,
@@ -260,7 +261,7 @@ class SweepConfig:
                       low_open=True, high_open=True)
         require_int("max_ramp_levels", self.max_ramp_levels, minimum=1)
         require_real("beta", self.beta)
-        require_positive("gamma", self.gamma, allow_zero=True)
+        require_real("gamma", self.gamma)
         force_limit = require_real("force_limit", self.force_limit, finite=False)
         if not force_limit > 0:
             raise ParameterError(f"force_limit must be > 0 (inf for none), got {force_limit}")
@@ -297,6 +298,10 @@ class GainsCommand:
     enabled: bool
     kick_force: float = 0.0
     kick_samples: int = 0
+
+    def law(self) -> FeedbackLaw:
+        """The feedback law these gains describe."""
+        return FeedbackLaw(self.a, self.b, self.beta, self.gamma, self.force_limit)
 
 
 @dataclass(frozen=True)
@@ -456,7 +461,11 @@ class SweepScheduler:
         self._ramp_level = 0
 
     def start(self, b_values=None) -> list[Event]:
-        """Begin a sweep over ``b_values`` (default: the config's)."""
+        """Begin a sweep over ``b_values`` (default: the config's).
+
+        Returns the first events (the first gains). Points found by earlier
+        sweeps stay in :attr:`points`; :meth:`reset` clears them.
+        """
         values = self.config.b_values if b_values is None else \
             require_sorted_finite("b_values", b_values)
         points = self.points
@@ -1000,8 +1009,6 @@ def run_sweep(scheduler: SweepScheduler, simulation, *, max_time: float,
     list of Event
         Every event, in order.
     """
-    from .feedback import FeedbackLaw
-
     require_positive("max_time", max_time)
     log: list[Event] = []
     pending = scheduler.start(b_values)
@@ -1009,15 +1016,13 @@ def run_sweep(scheduler: SweepScheduler, simulation, *, max_time: float,
     while True:
         y1, y2 = simulation.read()
         events = scheduler.on_sample(simulation.step_count, simulation.time, y1, y2)
-        force_now = pending
-        pending = events
-        for event in force_now:
+        due, pending = pending, events
+        for event in due:
             if isinstance(event, GainsCommand):
-                simulation.set_gains(
-                    FeedbackLaw(event.a, event.b, event.beta, event.gamma, event.force_limit),
-                    enabled=event.enabled, kick_force=event.kick_force,
-                    kick_samples=event.kick_samples)
-        log.extend(force_now)
+                simulation.set_gains(event.law(), enabled=event.enabled,
+                                     kick_force=event.kick_force,
+                                     kick_samples=event.kick_samples)
+        log.extend(due)
         if scheduler.phase in ("done", "aborted") or simulation.time >= end:
             log.extend(pending)
             return log
