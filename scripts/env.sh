@@ -39,3 +39,7 @@ _bifmorph_prepend PATH "$BIFMORPH_ROOT/ros_ws/install/bifmorph_nodes/lib/bifmorp
 unset -f _bifmorph_prepend
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+# The stability analysis and identification solve many small (~160 x 160)
+# eigen problems: on 2 shared cores, OpenBLAS threads make them 5-30x slower.
+export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
+export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"

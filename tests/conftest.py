@@ -57,6 +57,29 @@ def ros_domain_id(monkeypatch: pytest.MonkeyPatch) -> int:
         os.close(fd)  # releases the lock
 
 
+@pytest.fixture(scope='session')
+def ros_domain_pool():
+    """Factory for tests that run several graphs at once: ``ros_domain_pool(3)``.
+
+    Returns that many free domain ids, held (locked) until the session ends.
+    """
+    held: list[int] = []
+
+    def acquire(count: int) -> list[int]:
+        ids = []
+        for _ in range(count):
+            domain_id, fd = _acquire_domain()
+            held.append(fd)
+            ids.append(domain_id)
+        return ids
+
+    try:
+        yield acquire
+    finally:
+        for fd in held:
+            os.close(fd)
+
+
 @pytest.fixture
 def ros_context(ros_domain_id: int):
     """rclpy's default context, initialised on this test's domain; shut down afterwards.

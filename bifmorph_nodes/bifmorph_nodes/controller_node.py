@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import math
 
-from bifmorph_msgs.msg import ActuatorCommand, FeedbackGains, SensorSample
 from rclpy.node import Node
+
+from bifmorph_msgs.msg import ActuatorCommand, FeedbackGains, SensorSample
 
 from . import topics
 from .conversions import command_to_msg, law_from_gains

@@ -18,9 +18,10 @@ import math
 import time
 from pathlib import Path
 
-from bifmorph_msgs.msg import BoundaryPoint, DamageEstimate
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from bifmorph_msgs.msg import BoundaryPoint, DamageEstimate
 
 from . import topics
 from .conversions import estimate_to_msg

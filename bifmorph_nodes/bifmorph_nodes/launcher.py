@@ -49,7 +49,8 @@ def scenario_path(scenario: str) -> Path | None:
         return None
     path = config_path(f"scenario_{scenario}.yaml")
     if not path.exists():
-        known = sorted(p.stem.removeprefix("scenario_") for p in path.parent.glob("scenario_*.yaml"))
+        known = sorted(p.stem.removeprefix("scenario_")
+                       for p in path.parent.glob("scenario_*.yaml"))
         raise SystemExit(f"unknown scenario {scenario!r}; known: healthy, {', '.join(known)}")
     return path
 
@@ -63,7 +64,10 @@ class NodeSpec:
     params: dict = field(default_factory=dict)
 
     def command(self) -> list[str]:
-        args = ros_arguments(params=self.params)
+        # node-qualified ("plant:name:=value"): a bare -p loses against the node's
+        # own section of a params file
+        args = ros_arguments(params={f"{self.executable}:{name}": value
+                                     for name, value in self.params.items()})
         files = []
         for path in self.params_files:
             files += ["--params-file", str(path)]

@@ -11,8 +11,7 @@ import signal
 import sys
 
 import rclpy
-from rclpy.exceptions import (InvalidParameterTypeException,
-                              InvalidParameterValueException)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
@@ -24,12 +23,22 @@ from .core.validation import ParameterError
 SIGNAL_POLL = 0.1
 
 
+_interrupted = False
+
+
+def _on_signal(signum, frame):
+    global _interrupted
+    _interrupted = True
+    raise KeyboardInterrupt
+
+
 def run_node(node_class, args=None) -> int:
     """Create ``node_class()``, spin it until shutdown, return the exit code."""
     # rclpy's own handlers would shut the context down before destroy_node could
     # log or publish its last words; a plain KeyboardInterrupt keeps it valid
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM ends the spin like Ctrl-C
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)  # SIGTERM ends the spin like Ctrl-C
     node = None
     code = 0
     try:
@@ -40,6 +49,11 @@ def run_node(node_class, args=None) -> int:
             executor.spin_once(timeout_sec=SIGNAL_POLL)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # a signal landing inside rclpy's message conversion surfaces as a generic
+        # RuntimeError; after a signal it is the interrupt, otherwise a real error
+        if not _interrupted:
+            raise
     except (ParameterError, InvalidParameterValueException,
             InvalidParameterTypeException) as error:
         print(f"{node_class.__name__}: invalid parameter: {error}", file=sys.stderr)

@@ -27,11 +27,12 @@ from __future__ import annotations
 import math
 import time
 
-from bifmorph_msgs.msg import ActuatorCommand, DeflectionShape, PlantStatus, SensorSample
-from bifmorph_msgs.srv import SetDamageScenario
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+
+from bifmorph_msgs.msg import ActuatorCommand, DeflectionShape, PlantStatus, SensorSample
+from bifmorph_msgs.srv import SetDamageScenario
 
 from . import topics
 from .conversions import damage_regions_from_msgs
@@ -95,7 +96,7 @@ def damage_from_lists(locations, widths, levels) -> tuple[DamageRegion, ...]:
             f"damage_locations, damage_widths and damage_levels must have the same length, "
             f"got {len(locations)}, {len(widths)}, {len(levels)}")
     return tuple(DamageRegion(location=x, width=w, level=lv)
-                 for x, w, lv in zip(locations, widths, levels) if lv != 0.0)
+                 for x, w, lv in zip(locations, widths, levels, strict=True) if lv != 0.0)
 
 
 def _config(values: dict) -> dict:

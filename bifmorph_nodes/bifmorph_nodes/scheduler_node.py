@@ -13,16 +13,30 @@ from __future__ import annotations
 
 import math
 
-from bifmorph_msgs.msg import BoundaryPoint, FeedbackGains, PlantStatus, SchedulerStatus, SensorSample
-from bifmorph_msgs.srv import ResetSweep, StartSweep, StopSweep
 from rclpy.node import Node
+
+from bifmorph_msgs.msg import (
+    BoundaryPoint,
+    FeedbackGains,
+    PlantStatus,
+    SchedulerStatus,
+    SensorSample,
+)
+from bifmorph_msgs.srv import ResetSweep, StartSweep, StopSweep
 
 from . import topics
 from .conversions import gains_to_msg, measured_point_to_msg
 from .core.feedback import FeedbackLaw
-from .core.sweep import (PHASES, BoundaryFound, GainsCommand, PhaseChange, Progress,
-                         SweepConfig, SweepScheduler)
-from .core.validation import ParameterError, require_int
+from .core.sweep import (
+    PHASES,
+    BoundaryFound,
+    GainsCommand,
+    PhaseChange,
+    Progress,
+    SweepConfig,
+    SweepScheduler,
+)
+from .core.validation import BifmorphError, ParameterError, require_int
 from .node_main import run_node
 from .parameters import ParameterSpec, ParameterTable
 
@@ -178,7 +192,13 @@ class SchedulerNode(Node):
             self._act(self._scheduler.start())
         if self._plant_fault:
             return  # samples of a safe ring-down are not a probe
-        events = self._scheduler.on_sample(msg.step, msg.sim_time, msg.displacement, msg.slope)
+        try:
+            events = self._scheduler.on_sample(msg.step, msg.sim_time, msg.displacement,
+                                               msg.slope)
+        except BifmorphError as error:  # one bad analysis window must not kill the node
+            self.get_logger().error(f"sweep analysis failed at step {msg.step}: {error}; "
+                                    f"stopping the sweep (feedback cut)")
+            events = self._scheduler.stop()
         if events:
             self._act(events)
         if msg.step % self._status_every == 0:

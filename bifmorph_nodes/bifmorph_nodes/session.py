@@ -14,9 +14,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import rclpy
-from bifmorph_msgs.msg import BoundaryPoint, DamageEstimate, PlantStatus, SchedulerStatus
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+
+from bifmorph_msgs.msg import BoundaryPoint, DamageEstimate, PlantStatus, SchedulerStatus
 
 from . import topics
 from .detector_node import ESTIMATE_QOS

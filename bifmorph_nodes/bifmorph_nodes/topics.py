@@ -7,8 +7,7 @@ All names are relative, so a whole node set can be pushed into a namespace.
 """
 from __future__ import annotations
 
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 SENSOR = "sensor/sample"
 COMMAND = "actuator/command"
@@ -26,9 +25,10 @@ RESET_SWEEP = "scheduler/reset"
 SET_DAMAGE_SCENARIO = "plant/set_damage_scenario"
 
 #: The sample/command loop: reliable, because in lockstep a lost message
-#: stalls the plant until its timeout; a short history is enough because each
-#: side answers the newest message.
-LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+#: stalls the plant until its timeout. The deep history is for the observers
+#: that are not in the loop (scheduler, recorder): a starved one catches up
+#: instead of losing samples, which would cut its analysis windows.
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 

@@ -12,6 +12,7 @@
     mass_ratio: 0.01             # mu/M
     sensor_location: 0.5         # x_s
     actuator_location: 0.5       # x_a
+    control_period: 0.0005       # h: sampled Hopf point 0.37 % from the continuous one
 
 plant:
   ros__parameters:
@@ -20,7 +21,6 @@ plant:
     damage_locations: [0.0]      # healthy: one region of level 0
     damage_widths: [0.0125]
     damage_levels: [0.0]
-    control_period: 0.0005       # h: sampled Hopf point 0.37 % from the continuous one
     substeps: 1
     mode: lockstep
     command_timeout: 1.0         # wall s without a command -> SAFE
@@ -52,3 +52,13 @@ detector:
   ros__parameters:
     baseline_file: ""            # JSON points of a healthy run, for the model-less estimate
     min_points: 1
+
+recorder:
+  ros__parameters:
+    output_directory: out/bags
+    compression: zstd
+
+monitor:
+  ros__parameters:
+    sink: save                   # spawn | connect | serve | save
+    path: out/bifmorph.rrd

@@ -302,3 +302,30 @@ def test_bad_arguments_elsewhere(panel80):
         HeldForceIntegrator(panel80, 0.001).advance(-1)
     with pytest.raises(ParameterError, match="force must be a real number"):
         HeldForceIntegrator(panel80, 0.001).set_force("1")
+
+
+def test_two_dof_runs_match_solve_ivp():
+    """The 2-DOF model (dof 2, smaller than its band) in both integrators vs solve_ivp."""
+    from bifmorph_nodes.core.two_dof import TwoDofModel
+
+    plant = TwoDofModel()
+    state0 = np.array([0.1, -0.05, 0.0, 0.2])
+    a_mat, b_vec = plant.state_matrix(), plant.input_matrix()
+    law = FeedbackLaw(a=-2.5, b=1.0, beta=-2.0, cubic_output=1)
+    step, steps = 1e-3, 5000
+
+    def closed(t, x):
+        y = plant.output_matrix_state() @ x
+        return a_mat @ x + b_vec * law.requested_force(y[0], y[1])
+
+    solver = ClosedLoopIntegrator(plant, law, step, state0)
+    assert solver.advance(steps) is None
+    reference = solve_ivp(closed, (0.0, steps * step), state0, method="Radau",
+                          rtol=1e-11, atol=1e-13).y[:, -1]
+    np.testing.assert_allclose(solver.y, reference, atol=1e-6)
+
+    held = HeldForceIntegrator(plant, step, state0, force=0.3)
+    assert held.advance(steps) is None
+    reference = solve_ivp(lambda t, x: a_mat @ x + b_vec * 0.3, (0.0, steps * step), state0,
+                          method="Radau", rtol=1e-11, atol=1e-13).y[:, -1]
+    np.testing.assert_allclose(held.y, reference, atol=1e-6)

@@ -104,6 +104,13 @@ MISFIT_PROBABILITY = 0.01
 SPLINE_MIN_POINTS = 4
 #: Fewer points than this flag the estimate as low confidence.
 MIN_CONFIDENT_POINTS = 3
+#: Relative error of the model boundary itself, added in quadrature to each
+#: point's measurement sigma in the model-based fit. A sweep brackets a point
+#: to ~0.02 %, tighter than the model is right: the zero-order-hold analysis
+#: and the plant's trapezoidal steps differ by 0.016 % at h = 0.001, the
+#: sweep's own bias is ~0.005 % (measured), and a real rig is further from
+#: any model. Without it a healthy panel fits "0.3 % damage" (seen over ROS).
+MODEL_ERROR = 5e-4
 
 
 # ---------------------------------------------------------------------------------------
@@ -592,6 +599,9 @@ class PanelDamageIdentifier:
         Candidates refined on the nonlinear model (0 for linear only).
     refine_steps : int
         Nonlinear model evaluations per refined candidate.
+    model_error : float
+        Relative error of the model boundary, added in quadrature to every
+        point's sigma (:data:`MODEL_ERROR`).
     """
 
     def __init__(self, baseline_params: PanelParameters, loop, *,
@@ -600,7 +610,8 @@ class PanelDamageIdentifier:
                  reference_level: float = REFERENCE_LEVEL,
                  identifiability_factor: float = IDENTIFIABILITY_FACTOR,
                  detection_z: float = DETECTION_Z,
-                 refine_candidates: int = 2, refine_steps: int = 1):
+                 refine_candidates: int = 2, refine_steps: int = 1,
+                 model_error: float = MODEL_ERROR):
         if not isinstance(baseline_params, PanelParameters):
             raise ParameterError(
                 f"baseline_params must be PanelParameters, got {baseline_params!r}")
@@ -633,6 +644,7 @@ class PanelDamageIdentifier:
         self.detection_z = require_positive("detection_z", detection_z)
         self.refine_candidates = require_int("refine_candidates", refine_candidates, minimum=0)
         self.refine_steps = require_int("refine_steps", refine_steps, minimum=1)
+        self.model_error = require_positive("model_error", model_error, allow_zero=True)
         self._healthy: dict[float, _HealthyPoint] = {}
         d2 = self.model.second_difference
         # d(stiffness)/d(S_r at node j) is row j of this operator
@@ -747,10 +759,10 @@ class PanelDamageIdentifier:
         obs = as_observations(points)
         b = np.array([p.b for p in obs])
         a = np.array([p.a for p in obs])
-        sigma = np.array([p.sigma for p in obs])
-        weights = 1.0 / sigma ** 2
         healthy = [self.healthy_point(v) for v in b]
         a0 = np.array([h.a for h in healthy])
+        sigma = np.hypot([p.sigma for p in obs], self.model_error * np.abs(a0))
+        weights = 1.0 / sigma ** 2
         sens = np.array([h.sensitivity for h in healthy])           # (n_points, n_candidates)
         resid0 = a - a0
 

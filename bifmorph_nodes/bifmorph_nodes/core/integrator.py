@@ -198,6 +198,7 @@ class _TrapezoidalIntegrator:
         if self._nonlinear is not None:
             pattern = pattern + abs(self._nonlinear.pattern)
         self._kl, self._ku = _bandwidths(pattern)
+        self._gbmv = _banded_product(n, self._kl, self._ku)
         self._damping = damping
         self._input = np.array(plant.input_vector, dtype=float)
         outputs = np.asarray(plant.output_matrix_state(), dtype=float)
@@ -368,8 +369,9 @@ class _TrapezoidalIntegrator:
             _dcopy(phi_now, guess)  # linear extrapolation of N to t1
             _dscal(2.0, guess)
             _daxpy(phi_prev, guess, n, -1.0)
-        _dgbmv(n, n, kl, ku, 1.0, self._stiffness_band, w0, 1, 0, 1.0, acc, 1, 0, 0, 1)
-        _dgbmv(n, n, kl, ku, 1.0, self._velocity_band, v0, 1, 0, 1.0, acc, 1, 0, 0, 1)
+        gbmv = self._gbmv
+        gbmv(n, n, kl, ku, 1.0, self._stiffness_band, w0, 1, 0, 1.0, acc, 1, 0, 0, 1)
+        gbmv(n, n, kl, ku, 1.0, self._velocity_band, v0, 1, 0, 1.0, acc, 1, 0, 0, 1)
 
         force = 2.0 * self._force - self._force_prev
         residual_old = math.inf
@@ -545,6 +547,8 @@ class _StretchingTerm:
         self._n = tension.shape[0]
         self._qkl, self._qku = _bandwidths(quadratic)
         self._tkl, self._tku = _bandwidths(tension)
+        self._quadratic_product = _banded_product(self._n, self._qkl, self._qku)
+        self._tension_product = _banded_product(self._n, self._tkl, self._tku)
         self._quadratic = _band_storage(quadratic, self._qkl, self._qku)
         self._tension_band = _band_storage(tension, self._tkl, self._tku)
         self._tension = tension
@@ -552,8 +556,8 @@ class _StretchingTerm:
         self._reference = 0.0
 
     def _scalar(self, w: np.ndarray) -> float:
-        qw = _dgbmv(self._n, self._n, self._qkl, self._qku, 1.0, self._quadratic, w, 1, 0,
-                    0.0, self._qw, 1, 0, 0, 1)
+        qw = self._quadratic_product(self._n, self._n, self._qkl, self._qku, 1.0,
+                                     self._quadratic, w, 1, 0, 0.0, self._qw, 1, 0, 0, 1)
         return self._k * _ddot(w, qw)
 
     def set_reference(self, w: np.ndarray):
@@ -564,8 +568,8 @@ class _StretchingTerm:
     def remainder(self, w: np.ndarray, scale: float, out: np.ndarray) -> None:
         """``out = scale (N(w) - J_ref w)``."""
         factor = scale * (self._scalar(w) - self._reference)
-        _dgbmv(self._n, self._n, self._tkl, self._tku, factor, self._tension_band, w, 1, 0,
-               0.0, out, 1, 0, 0, 1)
+        self._tension_product(self._n, self._n, self._tkl, self._tku, factor,
+                              self._tension_band, w, 1, 0, 0.0, out, 1, 0, 0, 1)
 
 
 class _GenericTerm:
@@ -604,6 +608,31 @@ def _bandwidths(matrix) -> tuple[int, int]:
     if offsets.size == 0:
         return 0, 0
     return int(max(0, -offsets.min())), int(max(0, offsets.max()))
+
+
+def _banded_product(n: int, kl: int, ku: int):
+    """``dgbmv`` for an ``n x n`` band matrix, or a dense equivalent when ``n`` is too small.
+
+    scipy's ``dgbmv`` wrapper requires ``m >= kl + ku + 1`` (BLAS itself does
+    not), which a fully coupled system smaller than its band violates (the
+    2-DOF model: ``n = 2``, ``kl = ku = 1``). Same positional arguments and
+    in-place update of ``y`` (``overwrite_y = 1``) as the calls in this module.
+    """
+    if n >= kl + ku + 1:
+        return _dgbmv
+    rows, cols = np.indices((n, n)).reshape(2, -1)
+    inside = (cols - rows <= ku) & (rows - cols <= kl)
+    rows, cols = rows[inside], cols[inside]
+
+    def small_gbmv(m, n_cols, kl_, ku_, alpha, band, x, incx, offx, beta, y, incy, offy,
+                   trans, overwrite_y):
+        dense = np.zeros((m, n_cols))
+        dense[rows, cols] = band[ku + rows - cols, cols]
+        y *= beta
+        y += alpha * (dense @ x)
+        return y
+
+    return small_gbmv
 
 
 def _band_storage(matrix, kl: int, ku: int, *, extra: int = 0) -> np.ndarray:

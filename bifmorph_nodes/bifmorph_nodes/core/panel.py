@@ -25,8 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .plant import SecondOrderPlant
-from .validation import (ParameterError, require_int, require_positive,
-                         require_range, require_real)
+from .validation import ParameterError, require_int, require_positive, require_range, require_real
 
 #: Number of sections used by the paper (Section 4.2: "converged for m = 80").
 DEFAULT_SECTIONS = 80

@@ -56,7 +56,8 @@ class SecondOrderPlant(ABC):
         """``N(w)``; zero for a linear structure."""
         return np.zeros_like(w)
 
-    def nonlinear_jacobian(self, w: np.ndarray) -> tuple[sp.spmatrix | None, np.ndarray, np.ndarray]:
+    def nonlinear_jacobian(self, w: np.ndarray
+                           ) -> tuple[sp.spmatrix | None, np.ndarray, np.ndarray]:
         """Jacobian of ``N`` at ``w`` as ``(banded, u, v)`` meaning ``banded + u v^T``.
 
         ``banded`` may be None (no banded part); ``u`` and ``v`` are

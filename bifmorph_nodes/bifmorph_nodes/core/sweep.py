@@ -482,6 +482,21 @@ class SweepScheduler:
         self._enter("aborted", "stopped on request", events)
         return events
 
+    def restart_current(self) -> list[Event]:
+        """Measure the current ``b`` again from the start, e.g. after a plant fault.
+
+        The feedback is cut and the plant brought to rest first, exactly as
+        between two ``b`` values; the probes of the interrupted ``b`` are dropped.
+        """
+        if self.phase in ("idle", "done", "aborted") or self._b is None:
+            return []
+        self._queue.insert(0, self._b)
+        self._dwell = None
+        events: list[Event] = [self._cut()]
+        self._enter("recovering", f"b={self._b:g}: restarting after a plant fault", events)
+        self._reset_rest()
+        return events
+
     def status(self) -> SweepStatus:
         """Phase, gains, bracket, prediction and the last measurement."""
         last = self._probes[-1] if self._probes else None

@@ -1,0 +1,132 @@
+"""Bare rclpy ping-pong of the loop's messages: the transport baseline of the ROS loop bench.
+
+Two processes, like plant and controller, with the same message types,
+field contents, topics and QoS (:data:`topics.LOOP_QOS`) and the same
+executor pattern as every node (:func:`node_main.run_node`: a
+``SingleThreadedExecutor`` spun with ``spin_once``), but no model, no
+control law and no side streams::
+
+    python -m bifmorph_nodes.bench.pingpong echo
+    python -m bifmorph_nodes.bench.pingpong ping --warmup 1 --duration 5
+
+``ping`` publishes a ``SensorSample`` with step k and publishes step k+1 as
+soon as the ``ActuatorCommand`` answering k arrives; ``echo`` answers each
+sample. ``ping`` prints one JSON line ``{"round_trips", "seconds",
+"round_trips_per_second"}`` counted over ``duration`` after ``warmup`` and exits.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from bifmorph_msgs.msg import ActuatorCommand, SensorSample
+
+from .. import topics
+from ..node_main import SIGNAL_POLL, run_node
+
+#: Seconds the ping waits for the echo to be matched before it gives up.
+MATCH_TIMEOUT = 20.0
+
+
+class Echo(Node):
+    """Answers every sample with a command carrying its step (the controller's contract)."""
+
+    def __init__(self):
+        super().__init__("pingpong_echo")
+        self._command = ActuatorCommand()
+        self._publisher = self.create_publisher(ActuatorCommand, topics.COMMAND, topics.LOOP_QOS)
+        self.create_subscription(SensorSample, topics.SENSOR, self._on_sample, topics.LOOP_QOS)
+
+    def _on_sample(self, msg: SensorSample) -> None:
+        out = self._command
+        out.header.stamp = msg.header.stamp
+        out.step = msg.step
+        out.force = out.requested_force = -400.0 * msg.displacement
+        out.a = -400.0
+        self._publisher.publish(out)
+
+
+class Ping(Node):
+    """Publishes sample k+1 when the answer to k arrives; counts round trips."""
+
+    def __init__(self):
+        super().__init__("pingpong_ping")
+        self.round_trips = 0
+        self._sample = SensorSample(sensor_location=0.5, control_period=0.0005,
+                                    displacement=1e-3, slope=1e-3)
+        self._publisher = self.create_publisher(SensorSample, topics.SENSOR, topics.LOOP_QOS)
+        self.create_subscription(ActuatorCommand, topics.COMMAND, self._on_command,
+                                 topics.LOOP_QOS)
+
+    def matched(self) -> bool:
+        """True once the echo subscribes to samples and publishes commands."""
+        return (self._publisher.get_subscription_count() > 0
+                and self.count_publishers(topics.COMMAND) > 0)
+
+    def send(self) -> None:
+        msg = self._sample
+        msg.step = self.round_trips
+        msg.sim_time = self.round_trips * msg.control_period
+        msg.header.stamp.sec = int(msg.sim_time)
+        self._publisher.publish(msg)
+
+    def _on_command(self, msg: ActuatorCommand) -> None:
+        if msg.step != self.round_trips:
+            return
+        self.round_trips += 1
+        self.send()
+
+
+def run_ping(warmup: float, duration: float) -> dict:
+    """Ping until ``warmup + duration`` seconds after the first sample; return the counts."""
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = Ping()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        deadline = time.monotonic() + MATCH_TIMEOUT
+        while not node.matched():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no echo matched within {MATCH_TIMEOUT:g} s")
+            executor.spin_once(timeout_sec=0.05)
+        started = time.monotonic()
+        node.send()
+        start_count = start_time = None
+        while True:
+            executor.spin_once(timeout_sec=SIGNAL_POLL)
+            now = time.monotonic()
+            if start_time is None and now - started >= warmup:
+                start_count, start_time = node.round_trips, now
+            elif start_time is not None and now - start_time >= duration:
+                trips, seconds = node.round_trips - start_count, now - start_time
+                return {"round_trips": trips, "seconds": seconds,
+                        "round_trips_per_second": trips / seconds}
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bifmorph_nodes.bench.pingpong",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("role", choices=("ping", "echo"))
+    parser.add_argument("--warmup", type=float, default=1.0, help="seconds not counted")
+    parser.add_argument("--duration", type=float, default=5.0, help="seconds counted")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    split = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    args = parser.parse_args(argv[:split])
+    if args.role == "echo":
+        return run_node(Echo, ["prog", *argv[split:]])
+    print(json.dumps(run_ping(args.warmup, args.duration)), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

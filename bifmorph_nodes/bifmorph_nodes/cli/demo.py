@@ -1,0 +1,161 @@
+"""``bifmorph demo``: interrogate a healthy and a damaged panel end to end.
+
+Starts the whole node set (plant, controller, scheduler, detector, recorder,
+monitor) as separate processes for each scenario, sweeps the Hopf boundary
+at a few ``b``, and prints the measured boundary points beside the core's
+prediction for the same sampled loop, then the damage estimates beside the
+truth. Writes ``summary.json`` and, per scenario, the node logs, a bag and a
+Rerun ``.rrd`` into the output directory. The damaged runs use the healthy
+run's points as the measured baseline of the model-less estimate.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+from ..core.boundary import hopf_point
+from ..core.panel import PanelModel, PanelParameters, section_damage
+from ..core.stability import SampledLoop
+from ..core.validation import require_positive, require_sorted_finite
+
+#: Truth of the shipped scenarios (config/scenario_<name>.yaml): (location, level).
+SCENARIO_TRUTH = {"healthy": None, "mid10": (0.5, 0.10), "mid20": (0.5, 0.20),
+                  "quarter10": (0.25, 0.10)}
+#: b values of the demo: two points either side of b = 0 locate a mid-panel damage.
+DEFAULT_B_VALUES = (-2.0, 2.0)
+#: The demo's control period: twice the default 0.0005 (the sampled point moves
+#: 1.33 % instead of 0.37 % from the continuous one, and the prediction below
+#: is for this loop), so that two scenarios fit in a few minutes.
+DEMO_PERIOD = 0.001
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("demo", help="interrogate a healthy and a damaged panel "
+                                   "over ROS 2 and compare with the truth",
+                                   description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", action="append", choices=sorted(SCENARIO_TRUTH),
+                        help="damaged scenario(s) to run after the healthy one (default: mid10)")
+    parser.add_argument("--b", dest="b_values", type=float, nargs="+",
+                        default=list(DEFAULT_B_VALUES), help="b values of the sweep")
+    parser.add_argument("--period", type=float, default=DEMO_PERIOD,
+                        help="control period h (tau)")
+    parser.add_argument("--output-dir", type=Path, default=Path("out/demo"))
+    parser.add_argument("--without", action="append", default=[],
+                        choices=("recorder", "monitor"), help="leave a node out")
+    parser.add_argument("--timeout", type=float, default=900.0,
+                        help="wall seconds allowed per scenario")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.set_defaults(func=run)
+
+
+def predicted_points(truth, b_values, period: float) -> list[float]:
+    """The core's Hopf ``a`` for the scenario's true panel and the same sampled loop.
+
+    The same loop means the plant node's own discrete map (one trapezoidal
+    step per sample, zero-order hold); it differs from the exact hold by
+    0.016 % at h = 0.001.
+    """
+    damage = () if truth is None else (section_damage(*truth),)
+    model = PanelModel(PanelParameters(damage=damage))
+    loop = SampledLoop(period, hold="integrator")
+    return [hopf_point(model, b, loop).a for b in b_values]
+
+
+def run(args) -> int:
+    b_values = list(require_sorted_finite("--b", args.b_values))
+    period = require_positive("--period", args.period)
+    scenarios = ["healthy"] + [s for s in (args.scenario or ["mid10"]) if s != "healthy"]
+    from ..session import run_interrogation  # ROS is needed only from here on
+
+    out = args.output_dir.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    summary = {"b_values": b_values, "control_period": period, "scenarios": {}}
+    started = time.monotonic()
+    baseline_file = out / "healthy" / "points.json"
+    for scenario in scenarios:
+        run_dir = out / scenario
+        overrides = {
+            "scheduler.b_values": b_values,
+            "plant.control_period": period, "monitor.control_period": period,
+            "recorder.bag_name": str(run_dir / "bag"),
+            "monitor.path": str(run_dir / "monitor.rrd"),
+        }
+        if scenario != "healthy":
+            overrides["detector.baseline_file"] = str(baseline_file)
+        print(f"\n== {scenario}: sweeping b = {b_values} at h = {period:g} ==", flush=True)
+        result = run_interrogation(scenario, overrides=overrides, without=args.without,
+                                   output_dir=run_dir, timeout=args.timeout,
+                                   domain_id=domain_id, progress=_progress(scenario))
+        truth = SCENARIO_TRUTH[scenario]
+        predicted = predicted_points(truth, b_values, period)
+        entry = result.to_dict()
+        entry["truth"] = None if truth is None else {"location": truth[0], "level": truth[1]}
+        entry["predicted_a"] = dict(zip(map(str, b_values), predicted, strict=True))
+        (run_dir / "points.json").write_text(json.dumps({"points": result.points}, indent=1))
+        summary["scenarios"][scenario] = entry
+        if result.phase != "done" or len(result.points) != len(b_values):
+            print(f"!! {scenario}: the sweep ended '{result.phase}' with "
+                  f"{len(result.points)} of {len(b_values)} points", flush=True)
+    summary["wall_time"] = time.monotonic() - started
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
+    if args.json:
+        print(json.dumps(summary, indent=1, default=_json_default))
+    else:
+        print(format_summary(summary, out))
+    complete = all(s["phase"] == "done" and len(s["points"]) == len(b_values)
+                   for s in summary["scenarios"].values())
+    return 0 if complete else 1
+
+
+def _progress(scenario: str):
+    return lambda message: print(f"[{scenario}] {message}", flush=True)
+
+
+def _json_default(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return str(value)
+
+
+def format_summary(summary: dict, out: Path) -> str:
+    """The demo's tables: boundary points vs prediction, estimates vs truth."""
+    lines = ["", "Boundary points (sampled loop, h = "
+             f"{summary['control_period']:g}): measured vs the core's prediction", "",
+             f"{'scenario':<10} {'b':>6} {'measured a':>11} {'95% interval':>22} "
+             f"{'predicted a':>11} {'error':>8} {'shift vs healthy':>17}"]
+    healthy = {p["b"]: p["a"] for p in summary["scenarios"].get("healthy", {}).get("points", [])}
+    for name, entry in summary["scenarios"].items():
+        for p in entry["points"]:
+            predicted = entry["predicted_a"].get(str(p["b"]), math.nan)
+            error = (p["a"] - predicted) / abs(predicted)
+            shift = ((p["a"] - healthy[p["b"]]) / abs(healthy[p["b"]])
+                     if name != "healthy" and p["b"] in healthy else math.nan)
+            lines.append(f"{name:<10} {p['b']:>6g} {p['a']:>11.3f} "
+                         f"[{p['a_lower']:>9.3f}, {p['a_upper']:>9.3f}] {predicted:>11.3f} "
+                         f"{error:>+8.3%} {shift:>+17.2%}".replace("+nan%", "   - "))
+    lines += ["", "Damage estimates vs truth", "",
+              f"{'scenario':<10} {'truth':<18} {'method':<12} {'detected':<9} "
+              f"{'location':<15} {'level':<15} summary"]
+    for name, entry in summary["scenarios"].items():
+        truth = entry["truth"]
+        truth_text = "none" if truth is None else \
+            f"{truth['level']:.0%} at x={truth['location']:g}"
+        for method, e in sorted(entry["estimates"].items()):
+            location = "-" if not math.isfinite(e["best_location"]) or method == "model-less" \
+                else f"{e['best_location']:.3f}±{e['best_location_std']:.3f}"
+            level = "-" if not math.isfinite(e["best_level"]) \
+                else f"{e['best_level']:.3f}±{e['best_level_std']:.3f}"
+            lines.append(f"{name:<10} {truth_text:<18} {method:<12} "
+                         f"{str(e['damage_detected']):<9} {location:<15} {level:<15} "
+                         f"{e['summary']}")
+    lines += ["", "Loop speed: " + ", ".join(
+        f"{name} {entry['steps_per_second']:.0f} samples/s" for name, entry in
+        summary["scenarios"].items()),
+        f"Total {summary['wall_time']:.0f} s. Outputs in {out}: summary.json and per "
+        "scenario the node logs, bag/ (MCAP) and monitor.rrd (open with `rerun`)."]
+    return "\n".join(lines)
+
