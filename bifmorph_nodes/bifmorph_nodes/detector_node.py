@@ -17,6 +17,7 @@ import json
 import math
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -24,8 +25,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from bifmorph_msgs.msg import BoundaryPoint, DamageEstimate
 
 from . import topics
+from .bag.reader import BagError, open_bag
 from .conversions import estimate_to_msg
-from .core.identification import BoundaryObservation, PanelDamageIdentifier, compare_boundaries
+from .core.identification import (
+    BoundaryObservation,
+    PanelDamageIdentifier,
+    as_observations,
+    compare_boundaries,
+)
 from .core.panel import PanelParameters
 from .core.stability import SampledLoop
 from .core.validation import BifmorphError, ParameterError
@@ -45,8 +52,8 @@ PARAMETERS = (
     ParameterSpec("mass_ratio", 0.01, "mu/M of the baseline model", low=0.0),
     ParameterSpec("sensor_location", 0.5, "x_s of the baseline model", low=0.0, high=1.0),
     ParameterSpec("actuator_location", 0.5, "x_a of the baseline model", low=0.0, high=1.0),
-    ParameterSpec("baseline_file", "", "measured healthy boundary (JSON list of points with "
-                  "a, b, a_lower, a_upper[, confidence_level]); empty: model-based only"),
+    ParameterSpec("baseline_file", "", "measured healthy boundary: a bag with boundary/points, "
+                  "or JSON points (a, b, a_lower, a_upper); empty: model-based only"),
     ParameterSpec("min_points", 1, "points before the first estimate", low=1, high=1000),
 )
 
@@ -62,20 +69,36 @@ def _config(values: dict) -> dict:
 
 
 def load_baseline(path: str) -> tuple[BoundaryObservation, ...]:
-    """Healthy boundary points from a JSON file: a list, or an object with ``points``."""
+    """Healthy boundary points from a bag (its ``BoundaryPoint`` messages) or a JSON file.
+
+    The JSON is a list of points with ``a``, ``b``, ``a_lower``, ``a_upper``
+    (and optionally ``confidence_level``), or an object with ``points``: what
+    ``bifmorph demo`` writes as ``points.json``.
+    """
     file = Path(path)
+    if file.is_dir() or file.suffix == ".mcap":
+        try:
+            points = [m.decoded for m in open_bag(file).messages(decode=True)
+                      if m.type == "bifmorph_msgs/msg/BoundaryPoint"]
+        except BagError as error:
+            raise ParameterError(f"baseline_file {path!r}: {error}") from None
+    else:
+        try:
+            data = json.loads(file.read_text())
+        except (OSError, ValueError) as error:
+            raise ParameterError(
+                f"baseline_file {path!r} cannot be read as JSON: {error}") from None
+        points = data.get("points", data) if isinstance(data, dict) else data
+        if not isinstance(points, list) or not all(isinstance(p, dict) for p in points):
+            raise ParameterError(f"baseline_file {path!r} must hold a list of points")
+        points = [SimpleNamespace(**p) for p in points]
+    for point in points:
+        if not 0 < getattr(point, "confidence_level", 0.95) < 1:  # NaN from a ramp sweep
+            point.confidence_level = 0.95
     try:
-        data = json.loads(file.read_text())
-    except (OSError, ValueError) as error:
-        raise ParameterError(f"baseline_file {path!r} cannot be read as JSON: {error}") from None
-    points = data.get("points", data) if isinstance(data, dict) else data
-    try:
-        return tuple(BoundaryObservation.from_interval(
-            p["a"], p["b"], p["a_lower"], p["a_upper"], p.get("confidence_level", 0.95))
-            for p in points)
-    except (KeyError, TypeError) as error:
-        raise ParameterError(f"baseline_file {path!r}: every point needs a, b, a_lower, "
-                             f"a_upper ({error})") from None
+        return as_observations(points, name=f"baseline_file {path!r}")
+    except ParameterError as error:
+        raise ParameterError(f"{error} (every point needs a, b, a_lower, a_upper)") from None
 
 
 class DetectorNode(Node):

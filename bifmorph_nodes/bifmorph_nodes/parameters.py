@@ -106,8 +106,11 @@ class ParameterTable:
     Raises
     ------
     rclpy.exceptions.InvalidParameterValueException
-        At construction, when a start-up override is invalid (the message
-        names the parameter).
+        At construction, when a start-up override has the wrong type or lies
+        outside its descriptor's range (the message names the parameter).
+    ParameterError
+        At construction, when the start-up values together do not build a
+        configuration (checked once all are declared).
     """
 
     def __init__(self, node: Node, specs, build: Callable[[dict], Any],
@@ -117,6 +120,7 @@ class ParameterTable:
         self._build = build
         self._on_change = on_change
         self._values = {spec.name: spec.default for spec in specs}
+        self._started = False
         node.add_on_set_parameters_callback(self._validate)
         for spec in specs:
             node.declare_parameter(spec.name, spec.default, spec.descriptor())
@@ -138,11 +142,14 @@ class ParameterTable:
                 if parameter.type_ == Parameter.Type.NOT_SET:
                     raise ParameterError(f"{spec.name} cannot be undeclared")
                 candidate[spec.name] = spec.coerce(parameter.value)
-            config = self._build(candidate)
+            # at start-up the overrides arrive one declaration at a time: the whole
+            # set is checked together once all are declared (a parameter may only
+            # be valid with a later one, e.g. two-region damage lists)
+            config = self._build(candidate) if self._started else None
         except (ParameterError, ValueError) as error:
             return SetParametersResult(successful=False, reason=str(error))
         self._values = candidate
-        if getattr(self, "_started", False):
+        if self._started:
             self.config = config
             if self._on_change is not None:
                 self._on_change(config)

@@ -16,6 +16,7 @@ import math
 from rclpy.node import Node
 
 from bifmorph_msgs.msg import (
+    ActuatorCommand,
     BoundaryPoint,
     FeedbackGains,
     PlantStatus,
@@ -36,10 +37,15 @@ from .core.sweep import (
     SweepConfig,
     SweepScheduler,
 )
-from .core.validation import BifmorphError, ParameterError, require_int
+from .core.validation import BifmorphError, ParameterError, require_int, require_positive
 from .node_main import run_node
 from .parameters import ParameterSpec, ParameterTable
 
+#: Samples held while waiting for the controller to confirm new gains; past
+#: it (no controller answering) they are analysed as they come.
+MAX_HELD_SAMPLES = 5000
+#: Control period assumed until the first sample tells the plant's.
+DEFAULT_PERIOD = 0.0005
 #: Samples between a gains decision and the sample it applies to: covers the
 #: scheduler -> controller transport (~1 sample here) with a wide margin, so
 #: the switch happens at the same sample whatever the load.
@@ -55,7 +61,6 @@ SWEEP_FIELDS = (
     ("dwell", _DEFAULT.dwell, "analysed window of a probe (tau)"),
     ("settle", _DEFAULT.settle, "time discarded after a gains change (tau)"),
     ("kick_force", _DEFAULT.kick_force, "probe kick force (nondimensional)"),
-    ("kick_samples", _DEFAULT.kick_samples, "probe kick duration (samples)"),
     ("tolerance", _DEFAULT.tolerance, "bracket width on a relative to |a|"),
     ("confidence_level", _DEFAULT.confidence_level, "probability the bracket holds the onset"),
     ("max_probes", _DEFAULT.max_probes, "probes allowed per b"),
@@ -78,6 +83,8 @@ SWEEP_FIELDS = (
 )
 PARAMETERS = tuple(ParameterSpec(name, default, description)
                    for name, default, description in SWEEP_FIELDS) + (
+    ParameterSpec("kick_duration", 0.01, "probe kick duration (tau; rounded to whole samples "
+                  "of the plant's h, so the kick's impulse does not depend on h)", low=0.0),
     ParameterSpec("autostart", True, "start the sweep at the first sensor sample"),
     ParameterSpec("gains_lead", DEFAULT_GAINS_LEAD, "samples between a decision and the sample "
                   "the new gains apply to", low=0, high=100000),
@@ -87,8 +94,16 @@ PARAMETERS = tuple(ParameterSpec(name, default, description)
 _PHASE_CODES = {name: getattr(SchedulerStatus, f"PHASE_{name.upper()}") for name in PHASES}
 
 
+def sweep_config(values: dict, period: float = DEFAULT_PERIOD, **changes) -> SweepConfig:
+    """The sweep's configuration for the plant's control period ``period``."""
+    kick_samples = max(1, round(require_positive("kick_duration", values["kick_duration"])
+                                / period))
+    fields = {name: values[name] for name, _, _ in SWEEP_FIELDS}
+    return SweepConfig(**{**fields, "kick_samples": kick_samples, **changes})
+
+
 def _config(values: dict) -> dict:
-    sweep = SweepConfig(**{name: values[name] for name, _, _ in SWEEP_FIELDS})
+    sweep = sweep_config(values)
     require_int("gains_lead", values["gains_lead"], minimum=0)
     return {**values, "sweep": sweep}
 
@@ -102,6 +117,8 @@ class SchedulerNode(Node):
         self._cfg = self._parameters.config
         self._scheduler = SweepScheduler(self._cfg["sweep"])
         self._sequence = 0
+        self._active_from = 0  # first step answered with the latest gains (None: not yet)
+        self._held: list[SensorSample] = []
         self._step = 0
         self._sample = None  # the last SensorSample (x_s, h for the records)
         self._scenario = ""
@@ -113,6 +130,8 @@ class SchedulerNode(Node):
         self._status_pub = self.create_publisher(SchedulerStatus, topics.SCHEDULER_STATUS,
                                                  topics.LATCHED_QOS)
         self.create_subscription(SensorSample, topics.SENSOR, self._on_sample, topics.LOOP_QOS)
+        self.create_subscription(ActuatorCommand, topics.COMMAND, self._on_command,
+                                 topics.LOOP_QOS)
         self.create_subscription(PlantStatus, topics.PLANT_STATUS, self._on_plant_status,
                                  topics.LATCHED_QOS)
         self.create_service(StartSweep, topics.START_SWEEP, self._on_start)
@@ -139,22 +158,24 @@ class SchedulerNode(Node):
 
     def _on_start(self, request, response):
         try:
-            if request.strategy or request.b_values:
-                cfg = {**self._cfg, "sweep": SweepConfig(
-                    **{**{n: self._cfg[n] for n, _, _ in SWEEP_FIELDS},
-                       **({"strategy": request.strategy} if request.strategy else {}),
-                       **({"b_values": list(request.b_values)} if request.b_values else {})})}
-                self._scheduler = SweepScheduler(cfg["sweep"])
+            changes = {**({"strategy": request.strategy} if request.strategy else {}),
+                       **({"b_values": list(request.b_values)} if request.b_values else {})}
             if request.scenario:
                 self._scenario = request.scenario
-            self._act(self._scheduler.start())
+            self._start(**changes)
         except ParameterError as error:
             response.success, response.message = False, str(error)
             return response
-        self._started = True
         response.success = True
         response.message = f"sweep started over b = {list(self._scheduler.config.b_values)}"
         return response
+
+    def _start(self, **changes) -> None:
+        """Start a sweep configured for the plant's control period (once it is known)."""
+        period = self._sample.control_period if self._sample is not None else DEFAULT_PERIOD
+        self._scheduler = SweepScheduler(sweep_config(self._cfg, period, **changes))
+        self._started = True
+        self._act(self._scheduler.start())
 
     def _on_stop(self, request, response):
         self._act(self._scheduler.stop())
@@ -188,10 +209,36 @@ class SchedulerNode(Node):
             self._sample = msg
             self._status_every = max(1, round(self._cfg["status_period"] / msg.control_period))
         if not self._started and self._cfg["autostart"]:
-            self._started = True
-            self._act(self._scheduler.start())
+            self._start()
+        if msg.step % self._status_every == 0:
+            self._publish_status("")
         if self._plant_fault:
             return  # samples of a safe ring-down are not a probe
+        if self._active_from is None or msg.step < self._active_from:
+            # answered with the previous gains (or not yet known to be answered with
+            # the new ones): not part of any analysis window, but still watched
+            self._held.append(msg)
+            if len(self._held) > MAX_HELD_SAMPLES or \
+                    abs(msg.displacement) >= self._scheduler.config.amplitude_limit:
+                self._release(self._held[-1].step)
+            return
+        self._feed(msg)
+
+    def _on_command(self, msg: ActuatorCommand) -> None:
+        """The controller's answers tell at which step the latest gains took effect."""
+        if self._active_from is None and msg.gains_sequence == self._sequence:
+            self._release(msg.step)
+
+    def _release(self, step: int) -> None:
+        """The latest gains answer samples from ``step`` on: feed the ones held since."""
+        self._active_from = step
+        held, self._held = self._held, []
+        for sample in held:
+            if sample.step >= step or abs(sample.displacement) >= \
+                    self._scheduler.config.amplitude_limit:
+                self._feed(sample)
+
+    def _feed(self, msg: SensorSample) -> None:
         try:
             events = self._scheduler.on_sample(msg.step, msg.sim_time, msg.displacement,
                                                msg.slope)
@@ -201,8 +248,6 @@ class SchedulerNode(Node):
             events = self._scheduler.stop()
         if events:
             self._act(events)
-        if msg.step % self._status_every == 0:
-            self._publish_status("")
 
     def _act(self, events) -> None:
         for event in events:
@@ -218,6 +263,7 @@ class SchedulerNode(Node):
 
     def _send_gains(self, command: GainsCommand) -> None:
         self._sequence += 1
+        self._active_from = None  # until a command carrying this sequence is seen
         law = FeedbackLaw(a=command.a, b=command.b, beta=command.beta, gamma=command.gamma,
                           force_limit=command.force_limit)
         msg = gains_to_msg(law, enabled=command.enabled, sequence=self._sequence,

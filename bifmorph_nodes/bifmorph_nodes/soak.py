@@ -14,8 +14,9 @@ more).
 
 Verdict, per series after a warm-up (the first 20 % of the run, at most two
 minutes): a least-squares line; the trend (slope x analysed duration) counts
-as growth or drift only if it exceeds both twice the residual standard
-deviation (the series' own noise) and three standard errors of the slope.
+as growth or drift only if it exceeds twice the residual standard deviation
+(the series' own noise), three standard errors of the slope, and 1 % of the
+series' mean.
 Exit code 0 when nothing grows or drifts beyond noise, 1 otherwise.
 """
 from __future__ import annotations
@@ -48,6 +49,9 @@ MAX_WARMUP = 120.0
 NOISE_FACTOR = 2.0
 #: ... and this many standard errors of the fitted slope.
 SLOPE_SIGMAS = 3.0
+#: ... and this fraction of the series' mean: RSS is steady to a few pages, so
+#: a statistically clear 50 kB is no leak (1 % of ~140 MB is 1.4 MB).
+RELATIVE_FLOOR = 0.01
 #: Rate bins: one minute, or a sixth of a short run.
 RATE_BIN = 60.0
 
@@ -76,7 +80,8 @@ class Trend:
         stderr = sigma / math.sqrt(spread) if spread > 0 else math.inf
         change = float(slope * (minutes[-1] - minutes[0]))
         significant = (abs(change) > NOISE_FACTOR * sigma
-                       and abs(slope) > SLOPE_SIGMAS * stderr)
+                       and abs(slope) > SLOPE_SIGMAS * stderr
+                       and abs(change) > RELATIVE_FLOOR * abs(float(values.mean())))
         return cls(float(slope), change, sigma, stderr, int(minutes.size), bool(significant))
 
 

@@ -27,6 +27,9 @@ PERIOD = 0.001
 HEALTHY_B = [-4.0, -2.0, 0.0, 2.0, 4.0]
 MID_B = [-2.0, 2.0]
 QUARTER_B = [0.0]
+#: High-rate topics left out of the end-to-end bags (the example bags in bags/ keep them).
+SAMPLE_TOPICS = (r"(/rosout|/parameter_events|.*/plant/shape|.*/sensor/sample"
+                 r"|.*/actuator/command|/clock)")
 #: The plant's hard displacement limit (config/bifmorph.yaml).
 HARD_LIMIT = 1.0
 RUNS = {
@@ -50,7 +53,10 @@ def interrogations(tmp_path_factory, ros_domain_pool):
                 scenario, overrides={
                     "scheduler.b_values": b_values, "plant.control_period": PERIOD,
                     "recorder.bag_name": str(run_dir / "bag"),
-                    "recorder.exclude": r"(/rosout|/parameter_events|.*/plant/shape)"},
+                    # the plant's status carries the running max of |w| over the whole
+                    # panel at every step: recording it (not every sample) bounds |w|
+                    # over the whole run at a fraction of the recorder's cost
+                    "recorder.exclude": SAMPLE_TOPICS},
                 without=("monitor",), output_dir=run_dir, timeout=800,
                 domain_id=domain_id, progress=lambda m: None), run_dir)
         except Exception as error:  # reported by the tests, not lost in the thread
@@ -152,15 +158,12 @@ def test_quarter_panel_damage_is_not_reported_as_healthy(interrogations):
 
 @pytest.mark.parametrize("name", list(RUNS))
 def test_displacement_never_exceeded_the_hard_limit_over_the_whole_bag(interrogations, name):
-    _, run_dir = interrogations[name]
-    peak_sensor = peak_panel = 0.0
-    samples = 0
-    bag = open_bag(run_dir / "bag")
-    for message in bag.messages(decode=True):
-        if message.type == "bifmorph_msgs/msg/SensorSample":
-            samples += 1
-            peak_sensor = max(peak_sensor, abs(message.decoded.displacement))
-        elif message.type == "bifmorph_msgs/msg/PlantStatus":
-            peak_panel = max(peak_panel, message.decoded.max_abs_displacement)
-    assert samples > 1000
-    assert peak_sensor < HARD_LIMIT and peak_panel < HARD_LIMIT
+    result, run_dir = interrogations[name]
+    statuses = [m.decoded for m in open_bag(run_dir / "bag").messages(decode=True)
+                if m.type == "bifmorph_msgs/msg/PlantStatus"]
+    assert len(statuses) > 100
+    # the status of the last step covers the whole run: max_abs_displacement is the
+    # running maximum of |w| over every node of the panel, updated at every step
+    assert statuses[-1].step >= 0.9 * result.steps
+    assert max(s.max_abs_displacement for s in statuses) < HARD_LIMIT
+    assert all(s.state != s.STATE_TRIPPED for s in statuses)

@@ -22,6 +22,7 @@ import contextlib
 import json
 import os
 import re
+import shutil
 import signal
 import sys
 import tempfile
@@ -35,7 +36,15 @@ from ..bag.schema import full_definition
 from ..bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter, WriterOptions
 from ..testing import NodeProcess
 from .report import Row, format_spread, summarize
-from .ros_loop import StatusProbe, loop_processes, measure_loop, private_domain, start_loop
+from .ros_loop import (
+    GRAPH_TIMEOUT,
+    StatusProbe,
+    loop_processes,
+    measure_loop,
+    private_domain,
+    retried,
+    start_loop,
+)
 
 #: The plant's stop line carries its last sample (plant_node.destroy_node).
 PLANT_LAST_STEP = re.compile(r"plant stopping at t=\S+ \(step (\d+)\)")
@@ -52,10 +61,12 @@ def _steps(messages, msg_class) -> list[int]:
     return [deserialize_message(m.data, msg_class).step for m in messages]
 
 
+@retried
 def record_loop(log_dir: Path, bag_dir: Path, warmup: float, duration: float) -> dict:
     """Plant + controller + recorder; counts read back from the bag against the plant's."""
     from bifmorph_msgs.msg import ActuatorCommand, SensorSample
 
+    shutil.rmtree(bag_dir, ignore_errors=True)  # a failed first attempt's bag
     with private_domain() as domain_id, StatusProbe(domain_id) as probe:
         controller, plant = loop_processes(domain_id, log_dir)
         recorder = NodeProcess("recorder", params={"bag_name": str(bag_dir), "status_period": 0.0},
@@ -64,7 +75,8 @@ def record_loop(log_dir: Path, bag_dir: Path, warmup: float, duration: float) ->
             start_loop([controller, plant])
             recorder.start()
             recorder.wait_for_graph("recorder", subscribers=["/sensor/sample",
-                                                             "/actuator/command"])
+                                                             "/actuator/command"],
+                                    timeout=GRAPH_TIMEOUT)
             rate = probe.rate(warmup, duration)
             controller.interrupt()
             time.sleep(STALL_GRACE)

@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import fcntl
+import itertools
 import json
 import os
 import sys
@@ -38,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..testing import MAX_DOMAIN_ID, NodeProcess
+from ..testing import MAX_DOMAIN_ID, NodeProcess, NodeProcessError
 from .report import Row, format_spread, summarize
 
 #: Controller gain of the benchmark loop: stable, 14 % short of the b = 0
@@ -58,13 +59,22 @@ RESULT_MARKER = "BENCH_RESULT "
 DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "bifmorph-ros-domains"
 #: Seconds to wait for a result line or the first status message.
 RESULT_TIMEOUT = 60.0
+#: Seconds a node may take to show up on the graph: starting Python and rclpy
+#: takes ~1 s here when idle, far longer when the two cores are oversubscribed.
+GRAPH_TIMEOUT = 45.0
+#: Attempts of one measurement (a fresh domain each) before its error stands.
+ATTEMPTS = 2
+
+
+_DOMAIN_COUNTER = itertools.count()
 
 
 @contextlib.contextmanager
 def private_domain() -> Iterator[int]:
     """A ROS domain id in 1..MAX_DOMAIN_ID held (file lock) for the duration."""
     DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    start = os.getpid() % MAX_DOMAIN_ID
+    # a new id each time: no stale participant of the last run shares the domain
+    start = (os.getpid() * 7 + next(_DOMAIN_COUNTER)) % MAX_DOMAIN_ID
     for offset in range(MAX_DOMAIN_ID):
         domain_id = (start + offset) % MAX_DOMAIN_ID + 1
         fd = os.open(DOMAIN_LOCK_DIR / f"{domain_id}.lock", os.O_CREAT | os.O_RDWR, 0o666)
@@ -104,14 +114,17 @@ def loop_processes(domain_id: int, log_dir: Path, *, plant_params: dict | None =
             for role, params in (("controller", controller), ("plant", plant))]
 
 
-def start_loop(processes: list[NodeProcess], *, node_names=("controller", "plant")) -> None:
-    """Start the controller, wait until it listens, then the plant (lockstep starts at once)."""
+def start_loop(processes: list[NodeProcess]) -> None:
+    """Start the controller, wait until it listens, then the plant.
+
+    Lockstep starts by itself at the plant's first sample; callers see it
+    running from ``plant/status`` (:meth:`StatusProbe.wait_running`).
+    """
     controller, plant = processes
     controller.start()
-    controller.wait_for_graph(node_names[0], subscribers=["sensor/sample"],
-                              publishers=["actuator/command"])
+    controller.wait_for_graph("controller", subscribers=["sensor/sample"],
+                              publishers=["actuator/command"], timeout=GRAPH_TIMEOUT)
     plant.start()
-    plant.wait_for_graph(node_names[1], publishers=["sensor/sample"])
 
 
 class StatusProbe:
@@ -162,10 +175,14 @@ class StatusProbe:
         self.records.clear()
         window = [time.time_ns()]
         self.spin_for(duration)
+        # a slow loop (oversubscribed cores) gets a longer window: 3 statuses at least
+        give_up = time.monotonic() + RESULT_TIMEOUT
+        while len(self.records) < 3 and time.monotonic() < give_up:
+            self.spin_for(0.1)
         window.append(time.time_ns())
         if len(self.records) < 3:
             raise RuntimeError(f"only {len(self.records)} plant/status messages in "
-                               f"{duration:g} s: the loop stalled")
+                               f"{duration:g} s + {RESULT_TIMEOUT:g} s: the loop stalled")
         wall, steps, tau = (np.array(c, dtype=float) for c in zip(*self.records, strict=True))
         return {"steps_per_second": float(np.polyfit(wall - wall[0], steps, 1)[0]),
                 "tau_per_second": float(np.polyfit(wall - wall[0], tau, 1)[0]),
@@ -200,6 +217,23 @@ def result_line(process: NodeProcess, timeout: float = RESULT_TIMEOUT) -> dict:
         time.sleep(0.05)
 
 
+def retried(measurement):
+    """``measurement`` retried once on a fresh domain if a process failed to come up."""
+    def attempt(*args, **kwargs):
+        for remaining in range(ATTEMPTS - 1, -1, -1):
+            try:
+                return measurement(*args, **kwargs)
+            except (NodeProcessError, RuntimeError) as error:
+                if not remaining:
+                    raise
+                print(f"{measurement.__name__}: {str(error).splitlines()[0]}; retrying",
+                      file=sys.stderr, flush=True)
+    attempt.__name__ = attempt.__qualname__ = measurement.__name__
+    attempt.__doc__ = measurement.__doc__
+    return attempt
+
+
+@retried
 def measure_loop(log_dir: Path, warmup: float, duration: float,
                  plant_params: dict | None = None) -> dict:
     """Steps per second of plant + controller in lockstep (own processes and domain)."""
@@ -215,6 +249,7 @@ def measure_loop(log_dir: Path, warmup: float, duration: float,
     return {**rate, "fault": faults}
 
 
+@retried
 def measure_pingpong(log_dir: Path, warmup: float, duration: float) -> dict:
     """Round trips per second of the bare ping-pong (own processes and domain)."""
     module = f"{__package__}.pingpong"
@@ -224,7 +259,8 @@ def measure_pingpong(log_dir: Path, warmup: float, duration: float) -> dict:
                              str(duration), domain_id=domain_id, log_path=log_dir / "ping.log")
         try:
             echo.start()
-            echo.wait_for_graph("pingpong_echo", subscribers=["sensor/sample"])
+            echo.wait_for_graph("pingpong_echo", subscribers=["sensor/sample"],
+                                timeout=GRAPH_TIMEOUT)
             ping.start()
             result = result_line(ping, timeout=RESULT_TIMEOUT + warmup + duration)
         finally:
@@ -316,6 +352,7 @@ def _profile_node(role: str, warmup: float, duration: float, ros_args: list[str]
         rclpy.try_shutdown()
 
 
+@retried
 def profile_loop(log_dir: Path, warmup: float, duration: float) -> dict:
     """Where a step's wall time goes: both nodes' callbacks timed in their own processes."""
     import signal

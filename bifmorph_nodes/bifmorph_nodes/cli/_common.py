@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import replace
+from dataclasses import asdict, replace
 
 from ..core.boundary import BoundaryPoint
 from ..core.panel import DamageRegion, PanelModel, PanelParameters
@@ -38,11 +38,10 @@ PANEL_FLAGS = {
 TWO_DOF_FLAGS = {"k1": "--k1", "k2": "--k2"}
 
 
-def add_model_arguments(parser, *, default_model: str | None = "panel") -> None:
+def add_model_arguments(parser) -> None:
     """``--model`` and the parameters of both models (defaults: the paper's)."""
     group = parser.add_argument_group("model")
-    group.add_argument("--model", choices=MODELS, default=default_model,
-                       required=default_model is None,
+    group.add_argument("--model", choices=MODELS, default="panel",
                        help="structure: the aeroelastic panel (Eq. (11)) or the 2-DOF system "
                             "(Eq. (5)); default %(default)s")
     group.add_argument("--damage", action="append", default=None, metavar="X:WIDTH:LEVEL",
@@ -116,47 +115,33 @@ def _reject_foreign(args, flags, model: str) -> None:
             raise ParameterError(f"{flag} does not apply to --model {model}")
 
 
-def panel_parameters(args) -> PanelParameters:
-    """The panel parameters given on the command line (paper's defaults otherwise)."""
-    damage = tuple(parse_damage(text) for text in (getattr(args, "damage", None) or ()))
-    return _with_flags(PanelParameters(damage=damage), PANEL_FLAGS, args)
-
-
-def two_dof_parameters(args) -> TwoDofParameters:
-    """The 2-DOF parameters given on the command line (paper's healthy system otherwise)."""
-    return _with_flags(TwoDofParameters(), TWO_DOF_FLAGS, args)
-
-
-def build_plant(args):
-    """``(plant, description)`` for ``--model`` and its parameters.
+def model_parameters(args) -> PanelParameters | TwoDofParameters:
+    """The parameters of ``--model`` given on the command line (the paper's otherwise).
 
     Raises
     ------
     ParameterError
-        For a bad value or a flag of the other model.
+        For a bad value, or a flag of the other model.
     """
     if args.model == "panel":
         _reject_foreign(args, TWO_DOF_FLAGS, "panel")
-        params = panel_parameters(args)
-        return PanelModel(params), panel_description(params)
+        damage = tuple(parse_damage(text) for text in (args.damage or ()))
+        return _with_flags(PanelParameters(damage=damage), PANEL_FLAGS, args)
     _reject_foreign(args, PANEL_FLAGS, "two-dof")
-    if getattr(args, "damage", None):
+    if args.damage:
         raise ParameterError("--damage does not apply to --model two-dof (use --k1, --k2)")
-    params = two_dof_parameters(args)
-    return TwoDofModel(params), {"model": "two-dof", **{
-        name: getattr(params, name) for name in ("m1", "m2", "k1", "k2", "c1", "c2")}}
+    return _with_flags(TwoDofParameters(), TWO_DOF_FLAGS, args)
 
 
-def panel_description(params: PanelParameters) -> dict:
-    """JSON-ready description of panel parameters."""
-    return {
-        "model": "panel", "sections": params.sections, "flow_velocity": params.flow_velocity,
-        "inplane_load": params.inplane_load, "poisson_ratio": params.poisson_ratio,
-        "mass_ratio": params.mass_ratio, "sensor_location": params.sensor_location,
-        "actuator_location": params.actuator_location,
-        "damage": [{"location": d.location, "width": d.width, "level": d.level}
-                   for d in params.damage],
-    }
+def build_plant(args):
+    """``(plant, description)`` for ``--model`` (parameters: :func:`model_parameters`).
+
+    The description is the parameters as a JSON-ready dict with a ``"model"`` key.
+    """
+    params = model_parameters(args)
+    if isinstance(params, PanelParameters):
+        return PanelModel(params), {"model": "panel", **asdict(params)}
+    return TwoDofModel(params), {"model": "two-dof", **asdict(params)}
 
 
 def build_loop(args):

@@ -17,6 +17,7 @@ The panel's points are taken as measured on the continuous loop unless
 """
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 from pathlib import Path
@@ -37,8 +38,7 @@ from ._common import (
     build_loop,
     dump_json,
     format_table,
-    panel_parameters,
-    two_dof_parameters,
+    model_parameters,
 )
 
 
@@ -76,11 +76,10 @@ def load_points(path: Path, flag: str) -> list[SimpleNamespace]:
 
 
 def _loop_for(args):
-    if args.loop is None:
-        args.loop = "sampled" if args.period is not None else "continuous"
-    if args.period is None:
-        args.period = DEFAULT_PERIOD
-    return build_loop(args)
+    """The loop of the measurements: sampled when only ``--period`` is given."""
+    loop = args.loop or ("sampled" if args.period is not None else "continuous")
+    period = DEFAULT_PERIOD if args.period is None else args.period
+    return build_loop(argparse.Namespace(**{**vars(args), "loop": loop, "period": period}))
 
 
 def estimate(args) -> dict:
@@ -92,12 +91,11 @@ def estimate(args) -> dict:
                  else require_real("--shift-per-level", args.shift_per_level))
         result = compare_boundaries(points, baseline, shift_per_level=shift)
         return {"estimator": "model-less", **dataclasses.asdict(result)}
+    params = model_parameters(args)
     if args.model == "two-dof":
-        if args.damage:
-            raise ParameterError("--damage does not apply to --model two-dof")
-        fit = fit_two_dof_stiffness(points, two_dof_parameters(args))
+        fit = fit_two_dof_stiffness(points, params)
         return {"estimator": "two-dof", **dataclasses.asdict(fit)}
-    identifier = PanelDamageIdentifier(panel_parameters(args), _loop_for(args))
+    identifier = PanelDamageIdentifier(params, _loop_for(args))
     result = identifier.identify(points)
     return {"estimator": "model-based", "loop": identifier.loop.describe(),
             **dataclasses.asdict(result)}

@@ -22,6 +22,7 @@ from ..core.identification import PAPER_SIGMA_A, PAPER_TRUE_K, monte_carlo_two_d
 from ..core.panel import PanelModel, PanelParameters, section_damage
 from ..core.stability import SampledLoop
 from ..core.two_dof import TwoDofParameters, hopf_a_and_sensitivity, hopf_boundary_a
+from ..core.validation import ParameterError
 from ._common import DEFAULT_PERIOD, add_json_argument, dump_json, format_table
 
 #: Panel scenarios: name -> (label, ((location, level), ...)); one section each.
@@ -172,7 +173,6 @@ def reproduce(output_dir: Path, *, quick: bool = False) -> dict:
     try:
         figure_paths = write_figures(output_dir, curves, noisy_points)
     except OSError as error:
-        from ..core.validation import ParameterError
         raise ParameterError(f"--output-dir {str(output_dir)!r}: {error}") from None
     return {"rows": panel_rows + two_dof_rows, "monte_carlo": monte_carlo,
             "sigma_a": PAPER_SIGMA_A, "figures": figure_paths,

@@ -48,7 +48,7 @@ def register(subparsers) -> None:
     law.add_argument("--b", type=float, default=0.0, help="gain on y2 (w', or x2); default 0")
     law.add_argument("--beta", type=float, default=0.0,
                      help="cubic gain (z = y1 for the panel, y2 = x2 for the 2-DOF, as in "
-                          "Section 3); default 0")
+                          "Section 3); default 0. Write negative exponents as --beta=-1e5")
     law.add_argument("--gamma", type=float, default=0.0, help="quintic gain; default 0")
     law.add_argument("--force-limit", type=float, default=math.inf,
                      help="actuator saturation |f| <= limit; default none")

@@ -43,7 +43,7 @@ def require_range(name: str, value, low: float = -math.inf, high: float = math.i
     value = require_real(name, value, finite=finite)
     below = value <= low if low_open else value < low
     above = value >= high if high_open else value > high
-    if below or above:
+    if below or above or math.isnan(value):  # NaN lies in no interval
         left = "(" if low_open else "["
         right = ")" if high_open else "]"
         raise ParameterError(

@@ -1,0 +1,235 @@
+"""`bifmorph boundary | simulate | identify | paper` vs closed forms, exact maps and the paper.
+
+Each subcommand runs in-process through ``bifmorph_nodes.cli.main``; its
+``--json`` output is compared with numbers computed independently here
+(Eq. (7) and Eq. (6) in closed form, matrix exponentials, the paper's
+values); one run goes through a subprocess for the exit code and the one-line
+message.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from bifmorph_nodes.cli import main
+from bifmorph_nodes.core.two_dof import (
+    TwoDofModel,
+    TwoDofParameters,
+    hopf_boundary_a,
+    hopf_points,
+    pitchfork_boundary_a,
+)
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def run_json(capsys, *argv) -> dict:
+    assert main([*argv, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def closed_loop(params: TwoDofParameters, a: float, b: float) -> np.ndarray:
+    """``A + B [a b] C`` of Section 2.2, written out from the paper."""
+    m1, m2, k1, k2, c1, c2 = (params.m1, params.m2, params.k1, params.k2, params.c1, params.c2)
+    return np.array([[0, 0, 1, 0], [0, 0, 0, 1],
+                     [-(k1 + k2) / m1, k2 / m1, -(c1 + c2) / m1, c2 / m1],
+                     [(a + k2) / m2, (b - k2) / m2, c2 / m2, -c2 / m2]])
+
+
+# -- boundary ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("k1, k2", [(1.0, 1.0), (0.9, 0.8)])
+def test_two_dof_boundary_matches_eq7(capsys, k1, k2):
+    out = run_json(capsys, "boundary", "--model", "two-dof", "--k1", str(k1), "--k2", str(k2),
+                   "--b-range", "-2", "3", "--points", "6")
+    params = TwoDofParameters(k1=k1, k2=k2)
+    b = np.array([p["b"] for p in out["points"]])
+    np.testing.assert_allclose(b, np.linspace(-2, 3, 6), atol=1e-12)
+    np.testing.assert_allclose([p["a"] for p in out["points"]], hopf_boundary_a(b, params),
+                               atol=1e-6)
+    omega = [next(h.frequency for h in hopf_points(v, params) if h.bounds_stable_region)
+             for v in b]
+    np.testing.assert_allclose([p["frequency"] for p in out["points"]], omega, rtol=1e-6)
+    assert {p["kind"] for p in out["points"]} == {"hopf"}
+
+
+def test_two_dof_design_point_and_pitchfork(capsys):
+    hopf = run_json(capsys, "boundary", "--model", "two-dof", "--b", "1", "--a-start", "-2")
+    point = hopf["points"][0]
+    assert point["a"] == pytest.approx(-3.0, abs=1e-6)      # Section 3: (a, b) = (-3, 1)
+    assert point["frequency"] == pytest.approx(1.0, abs=1e-6)
+    eig = np.linalg.eigvals(closed_loop(TwoDofParameters(), point["a"], 1.0))
+    assert np.max(eig.real) == pytest.approx(0.0, abs=1e-6)
+    fork = run_json(capsys, "boundary", "--model", "two-dof", "--kind", "pitchfork",
+                    "--b", "-1", "0", "2")
+    np.testing.assert_allclose([p["a"] for p in fork["points"]],
+                               pitchfork_boundary_a(np.array([-1.0, 0.0, 2.0])), atol=1e-9)
+
+
+def test_panel_hopf_point_at_b0_matches_the_paper(capsys):
+    out = run_json(capsys, "boundary", "--b", "0")
+    point = out["points"][0]
+    assert point["a"] == pytest.approx(-468.7, rel=0.005)    # paper, Section 4.2
+    assert point["a_lower"] <= point["a"] <= point["a_upper"]
+    assert point["frequency"] > 0 and point["status"] == "converged"
+    assert out["model"]["sections"] == 80 and out["loop"] == "continuous"
+
+
+# -- simulate ------------------------------------------------------------------------
+
+def test_simulate_continuous_two_dof_matches_the_matrix_exponential(capsys, tmp_path):
+    path = tmp_path / "run.csv"
+    a, b, kick, period, duration = -2.5, 0.5, 0.1, 0.005, 8.0
+    out = run_json(capsys, "simulate", "--model", "two-dof", "--a", str(a), "--b", str(b),
+                   "--kick", str(kick), "--period", str(period), "--duration", str(duration),
+                   "--output", str(path))
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    assert data.shape == (out["samples"], 4) and out["samples"] == 1600
+    x0 = np.array([kick, 0.0, 0.0, 0.0])
+    t = data[-1, 0]
+    exact = expm(closed_loop(TwoDofParameters(), a, b) * t) @ x0
+    np.testing.assert_allclose(data[-1, 1:3], exact[:2], atol=2e-6)
+    np.testing.assert_allclose(data[:, 3], a * data[:, 1] + b * data[:, 2], atol=1e-12)
+
+
+def test_simulate_sampled_two_dof_matches_the_zero_order_hold(capsys, tmp_path):
+    path = tmp_path / "run.npz"
+    a, kick, period = -2.0, 0.1, 0.01
+    run_json(capsys, "simulate", "--model", "two-dof", "--loop", "sampled", "--a", str(a),
+             "--kick", str(kick), "--period", str(period), "--duration", "5",
+             "--output", str(path))
+    data = np.load(path)
+    model = TwoDofModel()
+    aug = np.zeros((5, 5))
+    aug[:4, :4], aug[:4, 4] = model.state_matrix(), model.input_matrix()
+    step = expm(aug * period)
+    x = np.array([kick, 0.0, 0.0, 0.0])
+    for _ in range(len(data["t"]) - 1):
+        x = step[:4, :4] @ x + step[:4, 4] * (a * x[0])
+    # trapezoidal step per sample vs the exact hold: O(h^2) per unit time
+    assert abs(data["y1"][-1] - x[0]) < 1e-4 * kick
+    assert json.loads(str(data["metadata"]))["loop"].startswith("sampled h=0.01")
+
+
+def test_simulate_reports_the_limit_cycle_frequency(capsys):
+    # just past the 2-DOF Hopf point (-3, 1): the cycle turns at omega = 1 (Eq. (7))
+    out = run_json(capsys, "simulate", "--model", "two-dof", "--a", "-3.1", "--b", "1",
+                   "--beta", "1", "--period", "0.01", "--duration", "100", "--kick", "0.05")
+    assert out["frequency"] == pytest.approx(1.0, rel=0.05)
+    assert 0 < out["final_amplitude"] < 1 and not out["diverged"]
+
+
+# -- identify ------------------------------------------------------------------------
+
+def _interval_points(a, b, half_width):
+    return [{"a": float(x), "b": float(y), "a_lower": float(x - half_width),
+             "a_upper": float(x + half_width)} for x, y in zip(a, b, strict=True)]
+
+
+def test_identify_two_dof_recovers_the_stiffnesses(capsys, tmp_path):
+    b = np.linspace(-2, 4, 9)
+    a = hopf_boundary_a(b, TwoDofParameters(k1=0.9, k2=0.8))
+    path = tmp_path / "points.json"
+    path.write_text(json.dumps({"points": _interval_points(a, b, 0.098)}))
+    out = run_json(capsys, "identify", "--model", "two-dof", "--points", str(path))
+    assert out["k1"] == pytest.approx(0.9, abs=1e-8)
+    assert out["k2"] == pytest.approx(0.8, abs=1e-8)
+    assert 0 < out["k1_std"] < 0.1
+
+
+def test_identify_panel_finds_mid_panel_damage_from_boundary_output(capsys, tmp_path):
+    measured = run_json(capsys, "boundary", "--damage", "0.5:0.0125:0.1", "--b", "-2", "0", "2")
+    a = [p["a"] for p in measured["points"]]
+    path = tmp_path / "points.json"
+    path.write_text(json.dumps(_interval_points(a, [-2.0, 0.0, 2.0], 0.4)))
+    out = run_json(capsys, "identify", "--points", str(path))
+    assert out["damage_detected"] and out["best_location"] == pytest.approx(0.5)
+    assert out["best_level"] == pytest.approx(0.1, abs=0.005)
+
+
+def test_identify_model_less_grades_a_uniform_shift(capsys, tmp_path):
+    b = np.linspace(-4, 4, 5)
+    healthy = -450.0 - 10.0 * b
+    (tmp_path / "base.json").write_text(json.dumps(_interval_points(healthy, b, 0.5)))
+    (tmp_path / "meas.json").write_text(json.dumps(_interval_points(0.9 * healthy, b, 0.5)))
+    out = run_json(capsys, "identify", "--points", str(tmp_path / "meas.json"),
+                   "--baseline", str(tmp_path / "base.json"), "--shift-per-level", "-1")
+    assert out["boundary_shift"] == pytest.approx(-0.10, abs=1e-9)
+    assert out["best_level"] == pytest.approx(0.10, abs=1e-9) and out["damage_detected"]
+
+
+# -- paper ---------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def paper_quick(tmp_path_factory):
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout):
+        code = main(["paper", "--quick", "--json", "--output-dir",
+                     str(tmp_path_factory.mktemp("paper"))])
+    assert code == 0
+    return json.loads(stdout.getvalue())
+
+
+def test_paper_table_against_the_paper(paper_quick):
+    rows = {r["key"]: r["value"] for r in paper_quick["rows"]}
+    assert rows["healthy_hopf_a"] == pytest.approx(-468.7, rel=0.005)
+    assert 9.0 < rows["mid10_shift"] < 11.0                  # paper: 9.7 %
+    assert rows["quarter10_shift"] < 1.0                     # paper: not distinguishable
+    assert abs(rows["modal_shift"] - 0.15) < 0.05            # paper: 0.15 %
+    assert rows["two_dof_hopf_a"] == pytest.approx(-3.0, abs=1e-9)
+    assert rows["sampled_hopf_a"] == pytest.approx(rows["healthy_hopf_a"], rel=0.005)
+    mc = paper_quick["monte_carlo"]
+    assert mc["sets"] == 10000
+    np.testing.assert_allclose(mc["mean"], [0.8971, 0.8972], atol=0.005)   # paper
+    np.testing.assert_allclose(mc["std"], [0.0293, 0.0331], rtol=0.1)      # paper
+    np.testing.assert_allclose(mc["efficiency"], 1.0, atol=0.05)
+
+
+def test_paper_writes_every_figure(paper_quick):
+    figures = paper_quick["figures"]
+    assert set(figures) == {"fig3", "fig4", "fig5", "fig8", "fig13", "fig14"}
+    for path in figures.values():
+        with open(path, "rb") as handle:
+            head = handle.read(8)
+            assert head == PNG_SIGNATURE and len(head + handle.read()) > 10_000
+
+
+# -- bad input -----------------------------------------------------------------------
+
+@pytest.mark.parametrize("argv, needle", [
+    (["boundary", "--b", "0", "--damage", "0.5:0.0125:1.2"], "--damage"),
+    (["boundary", "--b", "3", "1"], "--b must be strictly increasing"),
+    (["boundary", "--model", "two-dof", "--b", "0", "--sections", "40"], "--sections"),
+    (["boundary", "--b", "0", "--loop", "sampled", "--period", "-1"], "--period"),
+    (["boundary", "--b-range", "0", "1", "--points", "1"], "--points"),
+    (["simulate", "--a", "-1", "--output", "run.txt"], "--output"),
+    (["simulate", "--a", "-1", "--duration", "0"], "--duration"),
+    (["identify", "--points", "/nonexistent/points.json"], "--points"),
+])
+def test_bad_input_exits_2_naming_the_argument(capsys, argv, needle):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and len(err.splitlines()) == 1
+
+
+def test_unknown_model_is_an_argparse_error(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["boundary", "--model", "beam", "--b", "0"])
+    assert exit_info.value.code == 2 and "--model" in capsys.readouterr().err
+
+
+def test_subprocess_exit_code_and_one_line_message():
+    result = subprocess.run(
+        [sys.executable, "-c", "import sys; from bifmorph_nodes.cli import main; "
+         "sys.exit(main())", "boundary", "--b", "0", "--sensor-location", "1.5"],
+        capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr.strip() == ("bifmorph boundary: error: --sensor-location: x_s "
+                                     "(sensor_location) must lie in (0, 1), got 1.5")
