@@ -54,8 +54,8 @@ class ControllerNode(Node):
 
     def __init__(self):
         super().__init__("controller")
-        self._parameters = ParameterTable(self, PARAMETERS, _config, self._apply_parameters)
-        law, enabled, limit = self._parameters.config
+        self._parameter_table = ParameterTable(self, PARAMETERS, _config, self._apply_parameters)
+        law, enabled, limit = self._parameter_table.config
         self._controller = FeedbackController(law, enabled=enabled, displacement_limit=limit)
         self._command = ActuatorCommand()
         self._publisher = self.create_publisher(ActuatorCommand, topics.COMMAND, topics.LOOP_QOS)

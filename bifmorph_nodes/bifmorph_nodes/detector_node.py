@@ -106,8 +106,8 @@ class DetectorNode(Node):
 
     def __init__(self):
         super().__init__("detector")
-        self._parameters = ParameterTable(self, PARAMETERS, _config, self._on_parameters)
-        self._cfg = self._parameters.config
+        self._parameter_table = ParameterTable(self, PARAMETERS, _config, self._on_parameters)
+        self._cfg = self._parameter_table.config
         self._points: dict[tuple, BoundaryPoint] = {}
         self._identifier: PanelDamageIdentifier | None = None
         self._publisher = self.create_publisher(DamageEstimate, topics.ESTIMATE, ESTIMATE_QOS)

@@ -267,8 +267,8 @@ class MonitorNode(Node):
 
     def __init__(self):
         super().__init__("monitor")
-        self._parameters = ParameterTable(self, PARAMETERS, build_config)
-        cfg = self._parameters.config
+        self._parameter_table = ParameterTable(self, PARAMETERS, build_config)
+        cfg = self._parameter_table.config
         self._config = cfg
         failure = lower_priority(cfg.niceness)
         if failure:

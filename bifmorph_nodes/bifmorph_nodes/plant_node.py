@@ -127,8 +127,8 @@ class PlantNode(Node):
 
     def __init__(self):
         super().__init__("plant")
-        self._parameters = ParameterTable(self, PARAMETERS, _config, self._on_parameters)
-        cfg = self._parameters.config
+        self._parameter_table = ParameterTable(self, PARAMETERS, _config, self._on_parameters)
+        cfg = self._parameter_table.config
         self._cfg = cfg
         self._build_plant(cfg["panel"])
         self._state = PlantStatus.STATE_RUNNING

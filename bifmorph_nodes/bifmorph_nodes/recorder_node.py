@@ -164,8 +164,8 @@ class RecorderNode(Node):
 
     def __init__(self):
         super().__init__("recorder")
-        self._parameters = ParameterTable(self, PARAMETERS, _config)
-        config = self._parameters.config
+        self._parameter_table = ParameterTable(self, PARAMETERS, _config)
+        config = self._parameter_table.config
         try:
             self._writer = BagWriter(config.bag_directory, config.writer)
         except BagWriteError as error:  # e.g. the bag exists: bad bag_name, exit code 2
@@ -189,7 +189,7 @@ class RecorderNode(Node):
     # -- discovery ------------------------------------------------------------------
 
     def _discover(self) -> None:
-        selection = self._parameters.config.selection
+        selection = self._parameter_table.config.selection
         for topic, types in self.get_topic_names_and_types():
             counter = self._counters.get(topic)
             if counter is not None:
@@ -242,7 +242,7 @@ class RecorderNode(Node):
 
         events = SubscriptionEventCallbacks(message_lost=lambda event: counter.lost(
             event.total_count_change))
-        depth = self._parameters.config.queue_depth
+        depth = self._parameter_table.config.queue_depth
         subscription = self.create_subscription(
             msg_class, topic, on_message, request_for_offers(offers, depth), raw=True,
             event_callbacks=events)

@@ -113,8 +113,8 @@ class SchedulerNode(Node):
 
     def __init__(self):
         super().__init__("scheduler")
-        self._parameters = ParameterTable(self, PARAMETERS, _config, self._on_parameters)
-        self._cfg = self._parameters.config
+        self._parameter_table = ParameterTable(self, PARAMETERS, _config, self._on_parameters)
+        self._cfg = self._parameter_table.config
         self._scheduler = SweepScheduler(self._cfg["sweep"])
         self._sequence = 0
         self._active_from = 0  # first step answered with the latest gains (None: not yet)

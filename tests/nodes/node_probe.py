@@ -18,6 +18,8 @@ from bifmorph_nodes.testing import resolve_executable, ros_arguments
 
 #: Wall seconds allowed for one exchange with a node on this loaded 2-core machine.
 EXCHANGE_TIMEOUT = 20.0
+#: Wall seconds before a service request is sent again.
+SERVICE_RETRY = 3.0
 
 
 class Probe:
@@ -61,9 +63,16 @@ class Probe:
         if client is None:
             client = self._clients[name] = self.node.create_client(srv_type, name)
         assert client.wait_for_service(timeout_sec=timeout), f"service {name} not available"
-        future = client.call_async(request)
-        assert self.spin_until(future.done, timeout), f"no answer from {name}"
-        return future.result()
+        # A request sent just after discovery can lose its response (the server's
+        # response writer has not matched our reader yet): ask again; every
+        # request made here is idempotent.
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            future = client.call_async(request)
+            if self.spin_until(future.done, SERVICE_RETRY):
+                return future.result()
+            client.remove_pending_request(future)
+        raise AssertionError(f"no answer from {name} in {timeout} s")
 
     def set_parameters(self, node: str, *parameters: Parameter):
         """``/<node>/set_parameters`` with one request; returns the results."""
