@@ -33,10 +33,10 @@ from .core.identification import (
     as_observations,
     compare_boundaries,
 )
-from .core.panel import PanelParameters
 from .core.stability import SampledLoop
 from .core.validation import BifmorphError, ParameterError
 from .node_main import run_node
+from .panel_parameters import panel_parameter_specs, panel_parameters
 from .parameters import ParameterSpec, ParameterTable
 
 #: Both estimates (model-based and model-less) stay available to late joiners.
@@ -45,13 +45,7 @@ ESTIMATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 PARAMETERS = (
-    ParameterSpec("sections", 80, "m of the baseline model", low=4, high=2000),
-    ParameterSpec("flow_velocity", 100.0, "lambda of the baseline model", low=0.0),
-    ParameterSpec("inplane_load", -math.pi ** 2, "R_x of the baseline model"),
-    ParameterSpec("poisson_ratio", 0.252, "nu of the baseline model", low=0.0, high=0.5),
-    ParameterSpec("mass_ratio", 0.01, "mu/M of the baseline model", low=0.0),
-    ParameterSpec("sensor_location", 0.5, "x_s of the baseline model", low=0.0, high=1.0),
-    ParameterSpec("actuator_location", 0.5, "x_a of the baseline model", low=0.0, high=1.0),
+    *panel_parameter_specs(),
     ParameterSpec("baseline_file", "", "measured healthy boundary: a bag with boundary/points, "
                   "or JSON points (a, b, a_lower, a_upper); empty: model-based only"),
     ParameterSpec("min_points", 1, "points before the first estimate", low=1, high=1000),
@@ -59,11 +53,7 @@ PARAMETERS = (
 
 
 def _config(values: dict) -> dict:
-    params = PanelParameters(
-        sections=values["sections"], flow_velocity=values["flow_velocity"],
-        inplane_load=values["inplane_load"], poisson_ratio=values["poisson_ratio"],
-        mass_ratio=values["mass_ratio"], sensor_location=values["sensor_location"],
-        actuator_location=values["actuator_location"])
+    params = panel_parameters(values)
     baseline = load_baseline(values["baseline_file"]) if values["baseline_file"] else ()
     return {**values, "panel": params, "baseline": baseline}
 

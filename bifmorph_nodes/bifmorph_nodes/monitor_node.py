@@ -55,9 +55,9 @@ from bifmorph_msgs.msg import (
 )
 
 from . import topics
-from .core.panel import PanelParameters
 from .core.validation import ParameterError, require_int, require_positive, require_sorted_finite
 from .node_main import run_node
+from .panel_parameters import PANEL_ROWS, panel_parameter_specs, panel_parameters
 from .parameters import ParameterSpec, ParameterTable
 from .rerun_views import (
     MONITOR_EVENTS,
@@ -82,9 +82,6 @@ TAP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 #: Wall seconds between looks at the background boundary computation.
 JOB_POLL_PERIOD = 0.5
 
-_PANEL_FIELDS = ("sections", "flow_velocity", "inplane_load", "poisson_ratio", "mass_ratio",
-                 "sensor_location", "actuator_location")
-_DEFAULT_PANEL = PanelParameters()
 
 PARAMETERS = (
     ParameterSpec("sink", "save", "where the recording goes: spawn, connect, serve or save",
@@ -118,9 +115,7 @@ PARAMETERS = (
                   read_only=True),
     ParameterSpec("control_period", 0.0005, "h of the plant's sampled loop (tau); 0: the "
                   "continuous loop", low=0.0, read_only=True),
-    *(ParameterSpec(name, getattr(_DEFAULT_PANEL, name), f"plant's {name} (as the plant "
-                    "parameter), for the predicted boundary", read_only=True)
-      for name in _PANEL_FIELDS),
+    *panel_parameter_specs(read_only=PANEL_ROWS),
     ParameterSpec("b_display_scale", DisplayScales.b, "(a, b) plane: b drawn this many "
                   "times taller", low=0.0, read_only=True),
     ParameterSpec("velocity_display_scale", DisplayScales.velocity, "limit cycle: dw/dtau "
@@ -153,8 +148,8 @@ class MonitorConfig:
 
 def build_config(values: dict) -> MonitorConfig:
     """Build the configuration from parameter values; raises ParameterError."""
-    panel = {name: values[name] for name in _PANEL_FIELDS}
-    PanelParameters(**panel)  # validates, naming the parameter
+    panel = {name: values[name] for name in PANEL_ROWS}
+    panel_parameters(values)  # validates, naming the parameter
     b_range = require_sorted_finite("boundary_b_range", values["boundary_b_range"])
     if len(b_range) != 2 or not b_range[0] < b_range[1]:
         raise ParameterError(f"boundary_b_range must be [b_min, b_max] with b_min < b_max, "

@@ -40,6 +40,7 @@ from .core.panel import DamageRegion, PanelModel, PanelParameters
 from .core.sampled_plant import SampledPlant
 from .core.validation import ParameterError, require_choice, require_range
 from .node_main import run_node
+from .panel_parameters import panel_parameter_specs, panel_parameters
 from .parameters import ParameterSpec, ParameterTable
 
 #: Default control period h: the sampled boundary lies 0.37 % from the
@@ -53,14 +54,7 @@ MODES = ("lockstep", "real_time")
 PARAMETERS = (
     ParameterSpec("model", "panel", "plant model: panel", constraints="one of: panel",
                   read_only=True),
-    ParameterSpec("sections", 80, "finite-difference sections m (>= 4)", low=4, high=2000,
-                  read_only=True),
-    ParameterSpec("flow_velocity", 100.0, "dynamic pressure lambda (>= 0)", low=0.0),
-    ParameterSpec("inplane_load", -math.pi ** 2, "in-plane load R_x (negative: compression)"),
-    ParameterSpec("poisson_ratio", 0.252, "Poisson ratio nu in [0, 0.5)", low=0.0, high=0.5),
-    ParameterSpec("mass_ratio", 0.01, "flow mass ratio mu/M (>= 0)", low=0.0),
-    ParameterSpec("sensor_location", 0.5, "x_s in (0, 1)", low=0.0, high=1.0),
-    ParameterSpec("actuator_location", 0.5, "x_a in (0, 1)", low=0.0, high=1.0),
+    *panel_parameter_specs(read_only=("sections",)),
     ParameterSpec("scenario", "healthy", "name of the damage scenario (for records)"),
     ParameterSpec("damage_locations", [0.0], "centres of damaged regions, x in (0, 1); "
                   "[0.0] with level 0 = healthy"),
@@ -102,13 +96,8 @@ def damage_from_lists(locations, widths, levels) -> tuple[DamageRegion, ...]:
 def _config(values: dict) -> dict:
     require_choice("model", values["model"], ("panel",))
     require_choice("mode", values["mode"], MODES)
-    params = PanelParameters(
-        sections=values["sections"], flow_velocity=values["flow_velocity"],
-        inplane_load=values["inplane_load"], poisson_ratio=values["poisson_ratio"],
-        mass_ratio=values["mass_ratio"], sensor_location=values["sensor_location"],
-        actuator_location=values["actuator_location"],
-        damage=damage_from_lists(values["damage_locations"], values["damage_widths"],
-                                 values["damage_levels"]))
+    params = panel_parameters(values, damage_from_lists(
+        values["damage_locations"], values["damage_widths"], values["damage_levels"]))
     for name in ("control_period", "real_time_factor", "command_timeout", "safe_rate",
                  "hard_displacement_limit", "shape_period", "status_period"):
         require_range(name, values[name], 0.0, math.inf, low_open=True)

@@ -1,0 +1,137 @@
+"""The plant node as its own process: graph, parameters, bad commands, the trip, SIGINT.
+
+The test answers the plant's samples itself (lockstep), so it knows exactly
+which commands were stale or non-finite and checks the counts and states
+the plant reports on ``plant/status``.
+"""
+from __future__ import annotations
+
+import math
+
+from node_probe import assert_rejected, assert_start_up_refused
+from rclpy.parameter import Parameter
+
+from bifmorph_msgs.msg import ActuatorCommand, PlantStatus, SensorSample
+from bifmorph_nodes import topics
+
+#: h where the physics does not matter (the tests only count and trip).
+H = 0.001
+FAST = {"control_period": H, "status_period": H, "command_timeout": 60.0}
+
+
+def command(step: int, force: float) -> ActuatorCommand:
+    return ActuatorCommand(step=step, force=force, requested_force=force)
+
+
+def start_plant(node_process, probe, **params):
+    plant = node_process("plant", params={**FAST, **params})
+    plant.wait_for_graph(
+        "plant", publishers=[topics.SENSOR, topics.CLOCK, topics.PLANT_STATUS, topics.SHAPE],
+        subscribers=[topics.COMMAND], services=[topics.SET_DAMAGE_SCENARIO])
+    samples = probe.collect(SensorSample, topics.SENSOR, topics.LOOP_QOS)
+    statuses = probe.collect(PlantStatus, topics.PLANT_STATUS, topics.LATCHED_QOS)
+    commands = probe.publisher(ActuatorCommand, topics.COMMAND, topics.LOOP_QOS)
+    probe.wait_for_subscribers(commands)
+    assert probe.spin_until(lambda: samples), "the plant published no first sample"
+    assert samples[0].step == 0
+    return plant, samples, statuses, commands
+
+
+def test_plant_parameters_stale_and_non_finite_commands_and_sigint(node_process, probe):
+    plant, samples, statuses, commands = start_plant(node_process, probe)
+
+    # run-time parameters: refused with the parameter, the value and what is allowed
+    for name, value, fragments in [
+        ("flow_velocity", -1.0, ["flow_velocity", "-1.0", "0.0"]),
+        ("mass_ratio", -0.01, ["mass_ratio", "-0.01", "0.0"]),
+        ("sensor_location", 1.5, ["sensor_location", "1.5", "1.0"]),
+        ("actuator_location", 0.0, ["x_a (actuator_location) must lie in (0, 1), got 0"]),
+        ("sensor_location", 1.0, ["x_s (sensor_location) must lie in (0, 1), got 1"]),
+        ("hard_displacement_limit", 0.0, ["hard_displacement_limit must lie in (0,", "got 0"]),
+        ("hard_displacement_limit", -1.0, ["hard_displacement_limit", "-1.0"]),
+        ("command_timeout", 0.0, ["command_timeout must lie in (0,", "got 0"]),
+        ("damage_levels", [1.0], ["damage_levels", "[1.0]"]),
+        ("sections", 40, ["sections", "read-only"]),
+        ("control_period", 0.002, ["control_period", "read-only"]),
+        ("model", "beam", ["model", "read-only"]),
+    ]:
+        assert_rejected(probe.set_one("plant", name, value), *fragments)
+    # damage level outside [0, 1) and regions outside the panel, set together
+    bad_level = probe.set_parameters("plant", Parameter("damage_locations", value=[0.5]),
+                                     Parameter("damage_levels", value=[1.2]))
+    bad_region = probe.set_parameters("plant", Parameter("damage_locations", value=[0.995]),
+                                      Parameter("damage_levels", value=[0.1]))
+    # ros answers one result per parameter of a non-atomic request; the last one fails
+    assert_rejected(bad_level[-1], "damage level must lie in [0, 1), got 1.2")
+    assert_rejected(bad_region[-1], "damage region", "must lie inside the panel [0, 1]")
+    assert probe.set_one("plant", "flow_velocity", 100.0).successful  # still alive
+
+    def answered(cmd: ActuatorCommand) -> SensorSample:
+        count = len(samples)
+        commands.publish(cmd)
+        assert probe.spin_until(lambda: len(samples) > count), f"no sample after {cmd}"
+        return samples[-1]
+
+    # a command answering the wrong step is discarded (no new sample) and counted
+    commands.publish(command(7, 5.0))
+    commands.publish(command(0, math.nan))  # the right step, but not finite: zero force
+    assert probe.spin_until(lambda: len(samples) >= 2)
+    assert [s.step for s in samples] == [0, 1]
+    assert samples[1].displacement == 0.0 and samples[1].slope == 0.0  # zero force from rest
+    answered(command(1, 0.0))
+    assert probe.spin_until(lambda: statuses and statuses[-1].step >= 2)
+    status = statuses[-1]
+    assert (status.stale_commands, status.rejected_commands) == (1, 1)
+    assert status.state == PlantStatus.STATE_RUNNING and status.fault == ""
+    assert status.mode == PlantStatus.MODE_LOCKSTEP
+
+    assert plant.running
+    assert plant.interrupt(timeout=2.0) == 0
+
+
+def test_plant_trips_above_the_hard_displacement_limit(node_process, probe):
+    limit = 1e-5  # one step of force 10 at x_a moves the panel ~4e-4 there
+    plant, samples, statuses, commands = start_plant(
+        node_process, probe, hard_displacement_limit=limit)
+    commands.publish(command(0, 10.0))
+    assert probe.spin_until(lambda: any(s.state == PlantStatus.STATE_TRIPPED for s in statuses))
+    tripped = next(s for s in statuses if s.state == PlantStatus.STATE_TRIPPED)
+    assert tripped.step == 1 and tripped.max_abs_displacement > limit
+    assert "exceeded the hard limit 1e-05" in tripped.fault
+    assert all(s.state == PlantStatus.STATE_RUNNING for s in statuses[:statuses.index(tripped)])
+    # tripped for good: further forces are cut, the panel rings down on its own
+    peak = tripped.max_abs_displacement
+    for step in range(1, 40):
+        assert probe.spin_until(lambda step=step: samples[-1].step == step)
+        commands.publish(command(step, 10.0))
+    assert probe.spin_until(lambda: statuses[-1].step >= 40)
+    assert statuses[-1].state == PlantStatus.STATE_TRIPPED
+    assert statuses[-1].max_abs_displacement < 2 * peak  # 39 more pushes of 10 would be ~50x
+    assert "TRIPPED" in plant.log()
+    assert plant.interrupt(timeout=2.0) == 0
+
+
+def test_plant_refuses_bad_start_up_parameters(ros_domain_id):
+    assert_start_up_refused("plant", [
+        ({"sections": 3}, ["sections", "3", "Min: 4"]),
+        ({"sections": 4.5}, ["sections must be of type int, got 4.5"]),
+        ({"model": "beam"}, ["model must be one of panel; got 'beam'"]),
+        ({"mode": "fast"}, ["mode must be one of lockstep, real_time; got 'fast'"]),
+        ({"control_period": -0.001}, ["control_period", "-0.001"]),
+        ({"control_period": 0.0}, ["control_period must lie in (0,", "got 0"]),
+        ({"flow_velocity": -1.0}, ["flow_velocity", "-1.0"]),
+        ({"damage_locations": [0.3, 0.6], "damage_widths": [0.0125],
+          "damage_levels": [0.1, 0.1]},
+         ["damage_locations, damage_widths and damage_levels must have the same length, "
+          "got 2, 1, 2"]),
+    ], ros_domain_id)
+
+
+def test_plant_accepts_two_damage_regions_given_at_start_up(node_process, probe):
+    """The three damage lists are only consistent together: checked once all are declared."""
+    plant = node_process("plant", params={
+        **FAST, "damage_locations": [0.3, 0.6], "damage_widths": [0.0125, 0.025],
+        "damage_levels": [0.1, 0.2]})
+    plant.wait_for_graph("plant", publishers=[topics.SENSOR])
+    assert "damage=10% at x=0.3 (width 0.0125), 20% at x=0.6 (width 0.025)" in plant.log()
+    assert plant.interrupt(timeout=2.0) == 0
