@@ -10,6 +10,7 @@ a rejected change leaves the node running with its old values.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -79,7 +80,8 @@ class ParameterSpec:
         if expected is float and isinstance(value, int) and not isinstance(value, bool):
             return float(value)
         if expected is list:
-            if not isinstance(value, (list, tuple)):
+            # rclpy hands array values set at run time over as array.array
+            if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
                 raise ParameterError(f"{self.name} must be a list, got {value!r}")
             return list(value)
         if not isinstance(value, expected) or (expected is int and isinstance(value, bool)):

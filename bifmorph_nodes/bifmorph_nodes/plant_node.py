@@ -89,8 +89,17 @@ def damage_from_lists(locations, widths, levels) -> tuple[DamageRegion, ...]:
         raise ParameterError(
             f"damage_locations, damage_widths and damage_levels must have the same length, "
             f"got {len(locations)}, {len(widths)}, {len(levels)}")
-    return tuple(DamageRegion(location=x, width=w, level=lv)
-                 for x, w, lv in zip(locations, widths, levels, strict=True) if lv != 0.0)
+    regions = []
+    for i, (x, w, lv) in enumerate(zip(locations, widths, levels, strict=True)):
+        if lv == 0.0:
+            continue
+        try:
+            regions.append(DamageRegion(location=x, width=w, level=lv))
+        except ParameterError as error:  # say which entries of which lists
+            raise ParameterError(
+                f"damage region {i} (damage_locations[{i}] = {x:g}, damage_widths[{i}] = "
+                f"{w:g}, damage_levels[{i}] = {lv:g}): {error}") from None
+    return tuple(regions)
 
 
 def _config(values: dict) -> dict:

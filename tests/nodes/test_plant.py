@@ -8,14 +8,19 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from node_probe import assert_rejected, assert_start_up_refused
 from rclpy.parameter import Parameter
 
 from bifmorph_msgs.msg import ActuatorCommand, PlantStatus, SensorSample
 from bifmorph_nodes import topics
+from bifmorph_nodes.core.panel import PanelModel
+from bifmorph_nodes.core.sampled_plant import SampledPlant
 
 #: h where the physics does not matter (the tests only count and trip).
 H = 0.001
+#: Samples the trip test follows after the trip.
+STEPS = 40
 FAST = {"control_period": H, "status_period": H, "command_timeout": 60.0}
 
 
@@ -50,7 +55,9 @@ def test_plant_parameters_stale_and_non_finite_commands_and_sigint(node_process,
         ("hard_displacement_limit", 0.0, ["hard_displacement_limit must lie in (0,", "got 0"]),
         ("hard_displacement_limit", -1.0, ["hard_displacement_limit", "-1.0"]),
         ("command_timeout", 0.0, ["command_timeout must lie in (0,", "got 0"]),
-        ("damage_levels", [1.0], ["damage_levels", "[1.0]"]),
+        ("damage_levels", [0.1], ["damage_locations[0] = 0, damage_widths[0] = 0.0125, "
+                                  "damage_levels[0] = 0.1): damage location must lie in "
+                                  "(0, 1), got 0"]),
         ("sections", 40, ["sections", "read-only"]),
         ("control_period", 0.002, ["control_period", "read-only"]),
         ("model", "beam", ["model", "read-only"]),
@@ -62,7 +69,8 @@ def test_plant_parameters_stale_and_non_finite_commands_and_sigint(node_process,
     bad_region = probe.set_parameters("plant", Parameter("damage_locations", value=[0.995]),
                                       Parameter("damage_levels", value=[0.1]))
     # ros answers one result per parameter of a non-atomic request; the last one fails
-    assert_rejected(bad_level[-1], "damage level must lie in [0, 1), got 1.2")
+    assert_rejected(bad_level[-1], "damage_levels[0] = 1.2",
+                    "damage level must lie in [0, 1), got 1.2")
     assert_rejected(bad_region[-1], "damage region", "must lie inside the panel [0, 1]")
     assert probe.set_one("plant", "flow_velocity", 100.0).successful  # still alive
 
@@ -99,14 +107,21 @@ def test_plant_trips_above_the_hard_displacement_limit(node_process, probe):
     assert tripped.step == 1 and tripped.max_abs_displacement > limit
     assert "exceeded the hard limit 1e-05" in tripped.fault
     assert all(s.state == PlantStatus.STATE_RUNNING for s in statuses[:statuses.index(tripped)])
-    # tripped for good: further forces are cut, the panel rings down on its own
-    peak = tripped.max_abs_displacement
-    for step in range(1, 40):
+    # tripped for good: further forces are cut, the panel rings down on its own,
+    # sample for sample as the core plant does after one push and zero force
+    for step in range(1, STEPS):
         assert probe.spin_until(lambda step=step: samples[-1].step == step)
         commands.publish(command(step, 10.0))
-    assert probe.spin_until(lambda: statuses[-1].step >= 40)
+    assert probe.spin_until(lambda: statuses[-1].step >= STEPS)
     assert statuses[-1].state == PlantStatus.STATE_TRIPPED
-    assert statuses[-1].max_abs_displacement < 2 * peak  # 39 more pushes of 10 would be ~50x
+    ring_down = SampledPlant(PanelModel(), H)
+    expected = []
+    for force in [10.0] + [0.0] * (STEPS - 1):
+        ring_down.advance(force)
+        expected.append(ring_down.read()[0])
+    got = [s.displacement for s in samples[1:STEPS + 1]]
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-15)
+    assert statuses[-1].max_abs_displacement == ring_down.max_abs_displacement
     assert "TRIPPED" in plant.log()
     assert plant.interrupt(timeout=2.0) == 0
 

@@ -9,6 +9,9 @@ control law and no side streams::
     python -m bifmorph_nodes.bench.pingpong echo
     python -m bifmorph_nodes.bench.pingpong ping --warmup 1 --duration 5
 
+(``--executor events`` on both: rclpy's ``EventsExecutor`` instead, to see
+what a faster executor would give the nodes.)
+
 ``ping`` publishes a ``SensorSample`` with step k and publishes step k+1 as
 soon as the ``ActuatorCommand`` answering k arrives; ``echo`` answers each
 sample. ``ping`` prints one JSON line ``{"round_trips", "seconds",
@@ -22,7 +25,7 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -84,11 +87,39 @@ class Ping(Node):
         self.send()
 
 
-def run_ping(warmup: float, duration: float) -> dict:
+def make_executor(kind: str):
+    """``single``: the nodes' ``SingleThreadedExecutor``; ``events``: rclpy's C++
+    ``EventsExecutor`` (``rclpy.experimental``, Jazzy), tried as a faster one."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+def run_echo(executor_kind: str, ros_args: list[str]) -> int:
+    """Answer samples until SIGINT, on the nodes' own loop or on ``executor_kind``."""
+    if executor_kind == "single":
+        return run_node(Echo, ["prog", *ros_args])
+    rclpy.init(args=["prog", *ros_args])
+    node = Echo()
+    executor = make_executor(executor_kind)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def run_ping(warmup: float, duration: float, executor_kind: str = "single") -> dict:
     """Ping until ``warmup + duration`` seconds after the first sample; return the counts."""
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Ping()
-    executor = SingleThreadedExecutor()
+    executor = make_executor(executor_kind)
     executor.add_node(node)
     try:
         deadline = time.monotonic() + MATCH_TIMEOUT
@@ -119,12 +150,14 @@ def main(argv=None) -> int:
     parser.add_argument("role", choices=("ping", "echo"))
     parser.add_argument("--warmup", type=float, default=1.0, help="seconds not counted")
     parser.add_argument("--duration", type=float, default=5.0, help="seconds counted")
+    parser.add_argument("--executor", choices=("single", "events"), default="single",
+                        help="single: as the nodes (default); events: rclpy's EventsExecutor")
     argv = list(sys.argv[1:] if argv is None else argv)
     split = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
     args = parser.parse_args(argv[:split])
     if args.role == "echo":
-        return run_node(Echo, ["prog", *argv[split:]])
-    print(json.dumps(run_ping(args.warmup, args.duration)), flush=True)
+        return run_echo(args.executor, argv[split:])
+    print(json.dumps(run_ping(args.warmup, args.duration, args.executor)), flush=True)
     return 0
 
 

@@ -13,8 +13,10 @@ Every measurement starts its own processes on a private ROS domain
   per 100 steps, so the observer costs nothing);
 - ``pingpong``: :mod:`.pingpong`, the same messages, topics, QoS and executor
   pattern with nothing else: the transport's own rate;
-- ``loop, side streams off`` (full run): the loop with ``plant/shape`` and
-  ``/clock`` decimated away, to show what the plant's monitoring streams cost.
+- tried (full run): ``loop, side streams off``, the loop with ``plant/shape``
+  and ``/clock`` decimated away (what the plant's monitoring streams cost), and
+  ``pingpong, EventsExecutor``, the ping-pong on rclpy's C++ events executor
+  (what a faster executor would give the transport).
 
 They are interleaved (A B A B ...) so load drift on the shared cores hits
 both alike; the ratio is taken within each round and reported as median and
@@ -52,6 +54,9 @@ RATIO_GOAL = 0.8
 #: Plant parameters that switch the side streams off (shape every 1000 tau,
 #: ``/clock`` every 10,000 samples: neither is published in a run).
 NO_SIDE_STREAMS = {"shape_period": 1000.0, "clock_decimation": 10000}
+#: Names of the full run's extra variants.
+SIDE_STREAMS_OFF = "loop, side streams off"
+EVENTS_PINGPONG = "pingpong, EventsExecutor"
 #: Prefix of the one result line a profiling process prints.
 RESULT_MARKER = "BENCH_RESULT "
 #: Directory of the domain lock files, shared with ``tests/conftest.py`` so a
@@ -250,12 +255,18 @@ def measure_loop(log_dir: Path, warmup: float, duration: float,
 
 
 @retried
-def measure_pingpong(log_dir: Path, warmup: float, duration: float) -> dict:
-    """Round trips per second of the bare ping-pong (own processes and domain)."""
+def measure_pingpong(log_dir: Path, warmup: float, duration: float,
+                     executor: str = "single") -> dict:
+    """Round trips per second of the bare ping-pong (own processes and domain).
+
+    ``executor``: ``single`` (the nodes' executor loop) or ``events``.
+    """
     module = f"{__package__}.pingpong"
+    kind = ["--executor", executor]
     with private_domain() as domain_id:
-        echo = python_module(module, "echo", domain_id=domain_id, log_path=log_dir / "echo.log")
-        ping = python_module(module, "ping", "--warmup", str(warmup), "--duration",
+        echo = python_module(module, "echo", *kind, domain_id=domain_id,
+                             log_path=log_dir / "echo.log")
+        ping = python_module(module, "ping", *kind, "--warmup", str(warmup), "--duration",
                              str(duration), domain_id=domain_id, log_path=log_dir / "ping.log")
         try:
             echo.start()
@@ -391,13 +402,19 @@ def run(quick: bool = False, log_dir: str | os.PathLike | None = None) -> dict:
     Parameters
     ----------
     quick : bool
-        Two rounds of 1.5 s windows, no side-streams variant (~30 s);
-        the full run is three rounds of 5 s windows with it (~2 min).
+        Two rounds of 1.5 s windows, loop and ping-pong only (~40 s);
+        the full run is three rounds of 5 s windows with the tried variants
+        (~2.5 min).
     log_dir : path, optional
         Where the processes' logs go (a temporary directory by default).
     """
     rounds, warmup, duration = (2, 0.5, 1.5) if quick else (3, 1.0, 5.0)
-    variants = ["loop", "pingpong"] + ([] if quick else ["loop, side streams off"])
+    variants = {"loop": lambda d: measure_loop(d, warmup, duration),
+                "pingpong": lambda d: measure_pingpong(d, warmup, duration)}
+    if not quick:  # what was tried: fewer plant streams, a faster executor
+        variants[SIDE_STREAMS_OFF] = lambda d: measure_loop(d, warmup, duration,
+                                                            plant_params=NO_SIDE_STREAMS)
+        variants[EVENTS_PINGPONG] = lambda d: measure_pingpong(d, warmup, duration, "events")
     with contextlib.ExitStack() as stack:
         if log_dir is None:
             log_dir = stack.enter_context(tempfile.TemporaryDirectory(prefix="bench-ros-loop-"))
@@ -405,13 +422,8 @@ def run(quick: bool = False, log_dir: str | os.PathLike | None = None) -> dict:
         log_dir.mkdir(parents=True, exist_ok=True)
         measurements = {v: [] for v in variants}
         for _ in range(rounds):
-            for variant in variants:
-                if variant == "pingpong":
-                    result = measure_pingpong(log_dir, warmup, duration)
-                else:
-                    result = measure_loop(log_dir, warmup, duration, plant_params=(
-                        NO_SIDE_STREAMS if variant != "loop" else None))
-                measurements[variant].append(result)
+            for variant, measure in variants.items():
+                measurements[variant].append(measure(log_dir))
         profile = profile_loop(log_dir, warmup, duration)
     rates = {v: summarize(r["steps_per_second"] for r in rs) for v, rs in measurements.items()}
     ratios = {v: summarize(a["steps_per_second"] / b["steps_per_second"]
@@ -448,10 +460,14 @@ def table_rows(report: dict) -> list[Row]:
     rows = [Row("ROS loop", "plant + controller lockstep, steps/s",
                 format_spread(rates["loop"], ".0f"), pingpong, ratios["loop"]["median"],
                 f">= {RATIO_GOAL:g}x", ratios["loop"]["median"] >= RATIO_GOAL)]
-    if "loop, side streams off" in rates:
-        rows.append(Row("ROS loop", "same, plant/shape and /clock off, steps/s",
-                        format_spread(rates["loop, side streams off"], ".0f"), pingpong,
-                        ratios["loop, side streams off"]["median"]))
+    if SIDE_STREAMS_OFF in rates:
+        rows.append(Row("ROS loop", "tried: same, plant/shape and /clock off, steps/s",
+                        format_spread(rates[SIDE_STREAMS_OFF], ".0f"), pingpong,
+                        ratios[SIDE_STREAMS_OFF]["median"]))
+    if EVENTS_PINGPONG in rates:
+        rows.append(Row("ROS loop", "tried: ping-pong on rclpy's EventsExecutor, round trips/s",
+                        format_spread(rates[EVENTS_PINGPONG], ".0f"), pingpong,
+                        ratios[EVENTS_PINGPONG]["median"]))
     rows.append(Row("ROS loop", "simulated tau per wall s (h = 0.0005)",
                     format_spread(report["loop_tau_per_second"], ".3f")))
     return rows

@@ -237,22 +237,6 @@ class PanelModel(SecondOrderPlant):
     # -- SecondOrderPlant --------------------------------------------------------------
 
     @property
-    def stiffness_operator(self):
-        return self._stiffness
-
-    @property
-    def damping_operator(self):
-        return self._damping
-
-    @property
-    def input_vector(self):
-        return self._input
-
-    @property
-    def output_matrix(self):
-        return self._output
-
-    @property
     def is_linear(self) -> bool:
         return self.params.stretching == 0.0
 

@@ -18,7 +18,7 @@ low-rank correction.
 """
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+from abc import ABC
 
 import numpy as np
 import scipy.sparse as sp
@@ -32,25 +32,28 @@ class SecondOrderPlant(ABC):
     #: Names of the two outputs, for logs and files.
     output_names: tuple[str, str] = ("y1", "y2")
 
+    # Subclasses set ``_stiffness``, ``_damping`` (sparse), ``_input`` and ``_output``
+    # (arrays) in ``__init__``; the four properties below only expose them.
+
     @property
-    @abstractmethod
     def stiffness_operator(self) -> sp.spmatrix:
         """``L`` (dof x dof, sparse banded): acceleration per unit displacement."""
+        return self._stiffness
 
     @property
-    @abstractmethod
     def damping_operator(self) -> sp.spmatrix:
         """``G`` (dof x dof, sparse banded): acceleration per unit velocity."""
+        return self._damping
 
     @property
-    @abstractmethod
     def input_vector(self) -> np.ndarray:
         """``B`` (dof,): acceleration per unit actuator force."""
+        return self._input
 
     @property
-    @abstractmethod
     def output_matrix(self) -> np.ndarray:
         """``C`` (2, dof): the two sensor outputs as linear functions of ``w``."""
+        return self._output
 
     def nonlinear_acceleration(self, w: np.ndarray) -> np.ndarray:
         """``N(w)``; zero for a linear structure."""

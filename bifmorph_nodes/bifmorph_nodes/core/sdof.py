@@ -60,22 +60,7 @@ class SdofModel(SecondOrderPlant):
         self._stiffness = sp.csr_matrix([[-p.k / p.m]])
         self._damping = sp.csr_matrix([[-p.c / p.m]])
         self._input = np.array([1.0 / p.m])
-
-    @property
-    def stiffness_operator(self):
-        return self._stiffness
-
-    @property
-    def damping_operator(self):
-        return self._damping
-
-    @property
-    def input_vector(self):
-        return self._input
-
-    @property
-    def output_matrix(self):
-        return np.array([[1.0], [0.0]])
+        self._output = np.array([[1.0], [0.0]])  # x; x' is read from the state below
 
     def output_matrix_state(self) -> np.ndarray:
         return np.eye(2)

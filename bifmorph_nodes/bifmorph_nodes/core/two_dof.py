@@ -103,22 +103,6 @@ class TwoDofModel(SecondOrderPlant):
         self._input = np.array([0.0, 1.0 / p.m2])
         self._output = np.eye(2)
 
-    @property
-    def stiffness_operator(self):
-        return self._stiffness
-
-    @property
-    def damping_operator(self):
-        return self._damping
-
-    @property
-    def input_vector(self):
-        return self._input
-
-    @property
-    def output_matrix(self):
-        return self._output
-
 
 @dataclass(frozen=True)
 class TwoDofHopfPoint:
