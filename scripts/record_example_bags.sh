@@ -8,8 +8,10 @@
 # detector has had SETTLE_S seconds to publish its estimate. The plant's
 # full deflection shape is left out to keep the bags small (a few MB).
 #
-# Environment: B_VALUES (YAML list, default "[0.0]"), TIMEOUT_S (per bag,
-# default 1200), SETTLE_S (default 10), BAG_DIR (default <repo>/bags).
+# Environment: B_VALUES (YAML list, default "[0.0]"), PERIOD (the plant's
+# control period, default 0.001: half the samples of the default 0.0005),
+# TIMEOUT_S (per bag, default 1200), SETTLE_S (default 10), BAG_DIR (default
+# <repo>/bags).
 # Needs `make setup`. Usage: scripts/record_example_bags.sh [healthy|mid10 ...]
 set -euo pipefail
 
@@ -17,6 +19,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
 B_VALUES="${B_VALUES:-[0.0]}"
+PERIOD="${PERIOD:-0.001}"
 TIMEOUT_S="${TIMEOUT_S:-1200}"
 SETTLE_S="${SETTLE_S:-10}"
 BAG_DIR="${BAG_DIR:-$ROOT/bags}"
@@ -30,7 +33,8 @@ record() {  # record SCENARIO NAME
     echo "[record_example_bags] $name: scenario $scenario, b = $B_VALUES (log: $log)"
     python -m bifmorph_nodes.launcher --scenario "$scenario" --without monitor \
         -p "recorder.output_directory=$BAG_DIR" -p "recorder.bag_name=$name" \
-        -p "recorder.exclude=$EXCLUDE" -p "scheduler.b_values=$B_VALUES" >"$log" 2>&1 &
+        -p "recorder.exclude=$EXCLUDE" -p "scheduler.b_values=$B_VALUES" \
+        -p "plant.control_period=$PERIOD" >"$log" 2>&1 &
     pid=$!
     deadline=$((SECONDS + TIMEOUT_S))
     until grep -q "sweep finished" "$log"; do

@@ -50,6 +50,8 @@ DEFAULT_CONTROL_PERIOD = 0.0005
 #: designed limit cycle (~0.1) and the controller's cut (0.5).
 DEFAULT_HARD_LIMIT = 1.0
 MODES = ("lockstep", "real_time")
+#: Wall seconds between repeats of sample 0 until the controller answers it.
+FIRST_SAMPLE_REPEAT = 0.5
 
 PARAMETERS = (
     ParameterSpec("model", "panel", "plant model: panel", constraints="one of: panel",
@@ -213,8 +215,9 @@ class PlantNode(Node):
     # -- loop --------------------------------------------------------------------------
 
     def _on_start(self) -> None:
-        if self._sample_pub.get_subscription_count() == 0:
-            return  # nobody to answer yet (lockstep would wait anyway)
+        if self._sample_pub.get_subscription_count() == 0 or \
+                self.count_publishers(topics.COMMAND) == 0:
+            return  # no controller on the graph yet: nobody would answer
         self._start_timer.cancel()
         self._started = True
         self._last_command_wall = time.monotonic()
@@ -308,7 +311,12 @@ class PlantNode(Node):
         if not self._started or self._state != PlantStatus.STATE_RUNNING:
             return
         waited = time.monotonic() - self._last_command_wall
-        if waited > self._cfg["command_timeout"]:
+        if self._plant.step == 0 and waited > FIRST_SAMPLE_REPEAT:
+            # a controller found on the graph may not have matched our publisher yet
+            # when sample 0 went out: say it again rather than declare a fault
+            self._last_command_wall = time.monotonic()
+            self._publish_sample()
+        elif waited > self._cfg["command_timeout"]:
             reason = (f"no actuator command for sample {self._plant.step} in {waited:.2f} s "
                       f"(timeout {self._cfg['command_timeout']:g} s): SAFE, zero force")
             self.get_logger().error(reason)

@@ -58,11 +58,14 @@ def test_non_finite_sample_is_answered_with_zero_force(w, slope):
     assert controller.answer(4, 0.001, 0.0).source is ForceSource.FEEDBACK
 
 
-def test_old_and_repeated_samples_are_not_answered():
+def test_old_samples_are_not_answered_and_a_repeated_one_gets_the_same_answer():
     controller = FeedbackController(LAW)
-    assert controller.answer(5, 0.001, 0.0) is not None
-    assert controller.answer(5, 0.001, 0.0) is None
+    first = controller.answer(5, 0.001, 0.0)
+    assert first is not None
+    # the plant repeats a sample whose answer it missed: same answer, nothing consumed
+    assert controller.answer(5, 0.002, 0.0) is first
     assert controller.answer(2, 0.001, 0.0) is None
+    assert controller.answer(4, 0.001, 0.0) is None
     assert controller.stale_samples == 2
     assert controller.answer(6, 0.001, 0.0).step == 6
 

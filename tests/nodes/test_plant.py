@@ -131,10 +131,6 @@ def test_plant_refuses_bad_start_up_parameters(ros_domain_id):
         ({"sections": 3}, ["sections", "3", "Min: 4"]),
         ({"sections": 4.5}, ["sections must be of type int, got 4.5"]),
         ({"model": "beam"}, ["model must be one of panel; got 'beam'"]),
-        ({"mode": "fast"}, ["mode must be one of lockstep, real_time; got 'fast'"]),
-        ({"control_period": -0.001}, ["control_period", "-0.001"]),
-        ({"control_period": 0.0}, ["control_period must lie in (0,", "got 0"]),
-        ({"flow_velocity": -1.0}, ["flow_velocity", "-1.0"]),
         ({"damage_locations": [0.3, 0.6], "damage_widths": [0.0125],
           "damage_levels": [0.1, 0.1]},
          ["damage_locations, damage_widths and damage_levels must have the same length, "

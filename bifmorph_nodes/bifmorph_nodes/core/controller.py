@@ -64,6 +64,7 @@ class FeedbackController:
         self._kick_force = 0.0
         self._kick_left = 0
         self._last_step = -1
+        self._last_command: ForceCommand | None = None
         self._pending = None
         self.late_gains = 0
         self.rejected_samples = 0
@@ -96,11 +97,21 @@ class FeedbackController:
         self._pending = None
 
     def answer(self, step: int, y1: float, y2: float) -> ForceCommand | None:
-        """The force for sample ``step`` with outputs ``(y1, y2)``; None if stale."""
+        """The force for sample ``step`` with outputs ``(y1, y2)``; None if stale.
+
+        A sample repeated with the step just answered gets the same answer again
+        (the plant repeats a sample whose answer it may have missed).
+        """
+        if step == self._last_step and self._last_command is not None:
+            return self._last_command
         if step <= self._last_step:
             self.stale_samples += 1
             return None
         self._last_step = step
+        self._last_command = command = self._decide(step, y1, y2)
+        return command
+
+    def _decide(self, step: int, y1: float, y2: float) -> ForceCommand:
         if self._pending is not None and step >= self._pending[0]:
             self._switch(*self._pending[1])
         if not (math.isfinite(y1) and math.isfinite(y2)):

@@ -918,6 +918,8 @@ class SweepScheduler:
 
     def _recover(self, w: float, events: list[Event]) -> None:
         c = self.config
+        if self._recovery_start is None:  # entered before the first sample (restart_current)
+            self._recovery_start = self._time
         self._rest_peak = max(self._rest_peak, abs(w))
         self._rest_count += 1
         if self._rest_count < self._rest_block:

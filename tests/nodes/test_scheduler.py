@@ -1,0 +1,78 @@
+"""The scheduler node as its own process: graph, parameters, the amplitude cut, SIGINT.
+
+The sweep is driven with hand-built ``sensor/sample`` messages, so the test
+knows the first sample over ``amplitude_limit`` and checks that the
+feedback is cut (FeedbackGains ``enabled=false``) exactly after it.
+"""
+from __future__ import annotations
+
+import math
+
+from node_probe import assert_rejected, assert_start_up_refused
+from rclpy.parameter import Parameter
+
+from bifmorph_msgs.msg import FeedbackGains, SchedulerStatus, SensorSample
+from bifmorph_nodes import topics
+
+H = 0.001
+LIMIT = 0.3
+
+
+def sample(step: int, w: float) -> SensorSample:
+    return SensorSample(step=step, sim_time=step * H, displacement=w, slope=0.0,
+                        sensor_location=0.5, control_period=H)
+
+
+def test_scheduler_parameters_amplitude_cut_and_sigint(node_process, probe):
+    scheduler = node_process("scheduler", params={
+        "b_values": [0.0], "amplitude_limit": LIMIT, "on_limit": "abort", "gains_lead": 0})
+    scheduler.wait_for_graph(
+        "scheduler", publishers=[topics.GAINS, topics.BOUNDARY, topics.SCHEDULER_STATUS],
+        subscribers=[topics.SENSOR, topics.PLANT_STATUS],
+        services=[topics.START_SWEEP, topics.STOP_SWEEP, topics.RESET_SWEEP])
+    gains = probe.collect(FeedbackGains, topics.GAINS, topics.LATCHED_QOS)
+    statuses = probe.collect(SchedulerStatus, topics.SCHEDULER_STATUS, topics.LATCHED_QOS)
+    samples = probe.publisher(SensorSample, topics.SENSOR, topics.LOOP_QOS)
+
+    empty = Parameter("b_values", Parameter.Type.DOUBLE_ARRAY, [])
+    assert_rejected(probe.set_parameters("scheduler", empty)[0], "b_values must not be empty")
+    assert_rejected(probe.set_one("scheduler", "b_values", [1.0, 0.0]),
+                    "b_values must be strictly increasing, got [1.0, 0.0] (0 after 1)")
+    assert_rejected(probe.set_one("scheduler", "b_values", [0.0, math.nan]),
+                    "b_values[1] must be finite, got nan")
+    assert_rejected(probe.set_one("scheduler", "strategy", "blind"),
+                    "strategy must be one of margin, ramp; got 'blind'")
+    assert_rejected(probe.set_one("scheduler", "a_start", math.inf), "a_start must be finite")
+    assert_rejected(probe.set_one("scheduler", "amplitude_limit", -1.0),
+                    "amplitude_limit must be > 0, got -1")
+    assert_rejected(probe.set_one("scheduler", "beta", math.nan), "beta must be finite, got nan")
+    assert_rejected(probe.set_one("scheduler", "gains_lead", -1), "gains_lead", "-1")
+    assert probe.set_one("scheduler", "b_values", [0.0, 1.0]).successful
+    assert probe.set_one("scheduler", "b_values", [0.0]).successful
+
+    probe.wait_for_subscribers(samples)
+    samples.publish(sample(0, 1e-4))  # autostart: the first probe's gains
+    assert probe.spin_until(lambda: gains)
+    assert gains[0].enabled and gains[0].b == 0.0 and gains[0].kick_samples > 0
+    for step, w in enumerate([1e-4, -0.2, 0.29, -0.299], start=1):
+        samples.publish(sample(step, w))
+    over = 5
+    samples.publish(sample(over, -0.31))  # the first sample over the limit
+    samples.publish(sample(over + 1, 0.35))
+    assert probe.spin_until(lambda: any(s.phase == SchedulerStatus.PHASE_ABORTED
+                                        for s in statuses))
+    probe.spin_for(0.3)
+    assert [g.enabled for g in gains] == [True, False]  # one cut, and only after the limit
+    assert gains[1].apply_from_step == over + 1  # answers the next sample (gains_lead 0)
+    assert gains[1].sequence == gains[0].sequence + 1
+    assert "|w| = 0.31 reached the limit 0.3: feedback cut" in scheduler.log()
+
+    assert scheduler.running
+    assert scheduler.interrupt(timeout=2.0) == 0
+
+
+def test_scheduler_refuses_bad_start_up_parameters(ros_domain_id):
+    assert_start_up_refused("scheduler", [
+        ({"b_values": [2.0, 1.0]}, ["b_values must be strictly increasing, got [2.0, 1.0]"]),
+        ({"strategy": "blind"}, ["strategy must be one of margin, ramp; got 'blind'"]),
+    ], ros_domain_id)
