@@ -17,6 +17,7 @@ import threading
 
 import pytest
 
+from bifmorph_msgs.msg import PlantStatus
 from bifmorph_nodes.bag.reader import open_bag
 from bifmorph_nodes.core.boundary import hopf_point
 from bifmorph_nodes.core.panel import PanelModel, PanelParameters, section_damage
@@ -166,4 +167,4 @@ def test_displacement_never_exceeded_the_hard_limit_over_the_whole_bag(interroga
     # running maximum of |w| over every node of the panel, updated at every step
     assert statuses[-1].step >= 0.9 * result.steps
     assert max(s.max_abs_displacement for s in statuses) < HARD_LIMIT
-    assert all(s.state != s.STATE_TRIPPED for s in statuses)
+    assert all(s.state != PlantStatus.STATE_TRIPPED for s in statuses)

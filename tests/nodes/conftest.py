@@ -1,8 +1,9 @@
-"""Fixtures of the node tests: the ``probe`` node (see :mod:`node_probe`)."""
+"""Fixtures of the node tests: the ``probe`` node (see :mod:`.node_probe`)."""
 from __future__ import annotations
 
 import pytest
-from node_probe import Probe
+
+from .node_probe import Probe
 
 
 @pytest.fixture

@@ -10,14 +10,14 @@ import os
 import subprocess
 import time
 
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from bifmorph_nodes.testing import resolve_executable, ros_arguments
 
 #: Wall seconds allowed for one exchange with a node on this loaded 2-core machine.
-EXCHANGE_TIMEOUT = 20.0
+EXCHANGE_TIMEOUT = 60.0
 #: Wall seconds before a service request is sent again.
 SERVICE_RETRY = 3.0
 
@@ -79,6 +79,13 @@ class Probe:
         request = SetParameters.Request(
             parameters=[p.to_parameter_msg() for p in parameters])
         return self.call(SetParameters, f"/{node}/set_parameters", request).results
+
+    def set_atomically(self, node: str, *parameters: Parameter):
+        """``/<node>/set_parameters_atomically``: all or none; returns the one result."""
+        request = SetParametersAtomically.Request(
+            parameters=[p.to_parameter_msg() for p in parameters])
+        return self.call(SetParametersAtomically, f"/{node}/set_parameters_atomically",
+                         request).result
 
     def set_one(self, node: str, name: str, value, type_=None):
         """Set one parameter; returns its SetParametersResult."""

@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import math
 
-from node_probe import assert_rejected, assert_start_up_refused
-
 from bifmorph_msgs.msg import BoundaryPoint
 from bifmorph_nodes import topics
+
+from .node_probe import assert_rejected, assert_start_up_refused
 
 
 def test_detector_parameters_malformed_point_and_sigint(node_process, probe, tmp_path):

@@ -9,13 +9,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from node_probe import assert_rejected, assert_start_up_refused
 from rclpy.parameter import Parameter
 
 from bifmorph_msgs.msg import ActuatorCommand, PlantStatus, SensorSample
 from bifmorph_nodes import topics
 from bifmorph_nodes.core.panel import PanelModel
 from bifmorph_nodes.core.sampled_plant import SampledPlant
+
+from .node_probe import assert_rejected, assert_start_up_refused
 
 #: h where the physics does not matter (the tests only count and trip).
 H = 0.001
@@ -64,28 +65,33 @@ def test_plant_parameters_stale_and_non_finite_commands_and_sigint(node_process,
     ]:
         assert_rejected(probe.set_one("plant", name, value), *fragments)
     # damage level outside [0, 1) and regions outside the panel, set together
-    bad_level = probe.set_parameters("plant", Parameter("damage_locations", value=[0.5]),
+    bad_level = probe.set_atomically("plant", Parameter("damage_locations", value=[0.5]),
                                      Parameter("damage_levels", value=[1.2]))
-    bad_region = probe.set_parameters("plant", Parameter("damage_locations", value=[0.995]),
+    bad_region = probe.set_atomically("plant", Parameter("damage_locations", value=[0.995]),
                                       Parameter("damage_levels", value=[0.1]))
-    # ros answers one result per parameter of a non-atomic request; the last one fails
-    assert_rejected(bad_level[-1], "damage_levels[0] = 1.2",
+    assert_rejected(bad_level, "damage_levels[0] = 1.2",
                     "damage level must lie in [0, 1), got 1.2")
-    assert_rejected(bad_region[-1], "damage region", "must lie inside the panel [0, 1]")
-    assert probe.set_one("plant", "flow_velocity", 100.0).successful  # still alive
+    assert_rejected(bad_region, "damage region 0", "must lie inside the panel [0, 1]")
+    assert_rejected(probe.set_atomically("plant", Parameter("damage_locations", value=[0.3, 0.6])),
+                    "damage_locations, damage_widths and damage_levels must have the same "
+                    "length, got 2, 1, 1")
+    damaged = probe.set_atomically("plant", Parameter("damage_locations", value=[0.5]),
+                                   Parameter("damage_levels", value=[0.1]))
+    assert damaged.successful  # a valid change still succeeds
+    assert probe.spin_until(lambda: "plant model changed: damage=10% at x=0.5" in plant.log())
 
     def answered(cmd: ActuatorCommand) -> SensorSample:
-        count = len(samples)
         commands.publish(cmd)
-        assert probe.spin_until(lambda: len(samples) > count), f"no sample after {cmd}"
+        assert probe.spin_until(lambda: samples[-1].step > cmd.step), f"no sample after {cmd}"
         return samples[-1]
 
     # a command answering the wrong step is discarded (no new sample) and counted
     commands.publish(command(7, 5.0))
     commands.publish(command(0, math.nan))  # the right step, but not finite: zero force
-    assert probe.spin_until(lambda: len(samples) >= 2)
-    assert [s.step for s in samples] == [0, 1]
-    assert samples[1].displacement == 0.0 and samples[1].slope == 0.0  # zero force from rest
+    assert probe.spin_until(lambda: samples[-1].step >= 1)
+    by_step = {s.step: s for s in samples}
+    assert sorted(by_step) == [0, 1]
+    assert by_step[1].displacement == 0.0 and by_step[1].slope == 0.0  # zero force from rest
     answered(command(1, 0.0))
     assert probe.spin_until(lambda: statuses and statuses[-1].step >= 2)
     status = statuses[-1]
@@ -119,7 +125,8 @@ def test_plant_trips_above_the_hard_displacement_limit(node_process, probe):
     for force in [10.0] + [0.0] * (STEPS - 1):
         ring_down.advance(force)
         expected.append(ring_down.read()[0])
-    got = [s.displacement for s in samples[1:STEPS + 1]]
+    by_step = {s.step: s.displacement for s in samples}
+    got = [by_step[k] for k in range(1, STEPS + 1)]
     np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-15)
     assert statuses[-1].max_abs_displacement == ring_down.max_abs_displacement
     assert "TRIPPED" in plant.log()
@@ -131,10 +138,6 @@ def test_plant_refuses_bad_start_up_parameters(ros_domain_id):
         ({"sections": 3}, ["sections", "3", "Min: 4"]),
         ({"sections": 4.5}, ["sections must be of type int, got 4.5"]),
         ({"model": "beam"}, ["model must be one of panel; got 'beam'"]),
-        ({"damage_locations": [0.3, 0.6], "damage_widths": [0.0125],
-          "damage_levels": [0.1, 0.1]},
-         ["damage_locations, damage_widths and damage_levels must have the same length, "
-          "got 2, 1, 2"]),
     ], ros_domain_id)
 
 
@@ -144,5 +147,6 @@ def test_plant_accepts_two_damage_regions_given_at_start_up(node_process, probe)
         **FAST, "damage_locations": [0.3, 0.6], "damage_widths": [0.0125, 0.025],
         "damage_levels": [0.1, 0.2]})
     plant.wait_for_graph("plant", publishers=[topics.SENSOR])
-    assert "damage=10% at x=0.3 (width 0.0125), 20% at x=0.6 (width 0.025)" in plant.log()
+    ready = "damage=10% at x=0.3 (width 0.0125), 20% at x=0.6 (width 0.025)"
+    assert probe.spin_until(lambda: ready in plant.log()), plant.log()
     assert plant.interrupt(timeout=2.0) == 0

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import math
 
-from node_probe import assert_rejected, assert_start_up_refused
 from rclpy.parameter import Parameter
 
 from bifmorph_msgs.msg import FeedbackGains, SchedulerStatus, SensorSample
 from bifmorph_nodes import topics
+
+from .node_probe import assert_rejected, assert_start_up_refused
 
 H = 0.001
 LIMIT = 0.3
@@ -65,7 +66,8 @@ def test_scheduler_parameters_amplitude_cut_and_sigint(node_process, probe):
     assert [g.enabled for g in gains] == [True, False]  # one cut, and only after the limit
     assert gains[1].apply_from_step == over + 1  # answers the next sample (gains_lead 0)
     assert gains[1].sequence == gains[0].sequence + 1
-    assert "|w| = 0.31 reached the limit 0.3: feedback cut" in scheduler.log()
+    assert probe.spin_until(
+        lambda: "|w| = 0.31 reached the limit 0.3: feedback cut" in scheduler.log())
 
     assert scheduler.running
     assert scheduler.interrupt(timeout=2.0) == 0

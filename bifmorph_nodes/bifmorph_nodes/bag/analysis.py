@@ -39,6 +39,8 @@ AGREEMENT_Z = 1.96
 B_MATCH = 1e-9
 #: A probe needs at least this many samples in its window to be measured.
 MIN_PROBE_SAMPLES = 50
+#: A probe brackets the onset only if its growth rate is this many sigmas from 0.
+SIGN_SIGMAS = 2.0
 
 
 @dataclass(frozen=True)
@@ -181,7 +183,7 @@ def _read(bag: Bag) -> _Record:
 
 # -- re-detection ----------------------------------------------------------------------
 
-def measure_probes(samples: list, gains: list, *, settle: float,
+def measure_probes(samples: list, gains: list, *, settle: float, dwell: float = math.inf,
                    mode_band=(0.0, math.inf)) -> list[Probe]:
     """Growth rate of every kicked dwell (see the module notes)."""
     from ..core.onset import estimate_modes
@@ -202,8 +204,11 @@ def measure_probes(samples: list, gains: list, *, settle: float,
     for (start, g), (end, _) in zip(starts, starts[1:] + [(len(data), None)], strict=True):
         if not (g.enabled and g.kick_samples > 0) or end - start < MIN_PROBE_SAMPLES:
             continue
-        window = slice(start + int(np.searchsorted(times[start:end], times[start] + settle)),
-                       end)
+        # the scheduler's own window: ``dwell`` after ``settle`` (not what follows, e.g.
+        # the growth to the limit cycle while it waits for the jump)
+        first = start + int(np.searchsorted(times[start:end], times[start] + settle))
+        last = first + int(np.searchsorted(times[first:end], times[first] + dwell))
+        window = slice(first, min(end, last))
         t, y = times[window], data[window, 2:4]
         if t.size < MIN_PROBE_SAMPLES or not np.all(np.isfinite(y)):
             continue
@@ -221,8 +226,10 @@ def measure_probes(samples: list, gains: list, *, settle: float,
 
 def bracket(probes: list[Probe]) -> Point | None:
     """The boundary between the nearest stable and unstable probes of one ``b``."""
-    stable = [p for p in probes if p.growth_rate < 0]
-    unstable = [p for p in probes if p.growth_rate > 0]
+    # only probes whose sign is clear (the scheduler also needs a confident sign)
+    clear = [p for p in probes if abs(p.growth_rate) > SIGN_SIGMAS * p.error]
+    stable = [p for p in clear if p.growth_rate < 0]
+    unstable = [p for p in clear if p.growth_rate > 0]
     if not stable or not unstable:
         return None
     low, high = min(((s, u) for s in stable for u in unstable),
@@ -294,7 +301,7 @@ def analyze_bag(bag: Bag, *, settle: float | None = None,
     record = _read(bag)
     notes = []
     probes = measure_probes(record.samples, record.gains, settle=settle,
-                            mode_band=defaults.mode_band)
+                            dwell=defaults.dwell, mode_band=defaults.mode_band)
     redetected = redetect(probes)
     recorded_msgs = sorted(record.points.values(), key=lambda m: (m.b, m.index))
     recorded = [Point(m.b, m.a, m.a_lower, m.a_upper, m.frequency) for m in recorded_msgs]

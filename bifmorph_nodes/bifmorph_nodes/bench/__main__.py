@@ -9,7 +9,8 @@ the recorder (:mod:`.recorder`) and the 2-DOF identification against the
 Cramer-Rao bound (:mod:`.identification`). Prints the table and writes
 ``bench.json`` (with every detail) and ``bench.md`` to the output directory.
 A benchmark that fails becomes a row saying so; the others still run.
-Full run ~6 minutes here, ``--quick`` ~2.
+Full run ~6 minutes here, ``--quick`` ~2.5 (both longer when the cores are
+oversubscribed).
 """
 from __future__ import annotations
 
@@ -80,6 +81,12 @@ def _notes(details: dict) -> list[str]:
     if isinstance(loop, dict) and "profile" in loop:
         notes.append("ROS loop, where a step goes (in-process perf_counter profile, one run): "
                      + ros_loop.limit_summary(loop) + ".")
+        events = loop["ratios"].get(ros_loop.EVENTS_PINGPONG)
+        if events is not None:
+            notes.append(f"ROS loop, tried: the same ping-pong on rclpy's EventsExecutor ran "
+                         f"{events['median']:.2f}x the SingleThreadedExecutor one (the "
+                         "executor, not DDS, bounds the transport; node_main.run_node uses "
+                         "the latter).")
     return notes
 
 

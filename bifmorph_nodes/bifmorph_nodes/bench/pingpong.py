@@ -106,7 +106,8 @@ def run_echo(executor_kind: str, ros_args: list[str]) -> int:
     executor = make_executor(executor_kind)
     executor.add_node(node)
     try:
-        executor.spin()
+        while rclpy.ok():  # spin() of the EventsExecutor answered nothing here
+            executor.spin_once(timeout_sec=SIGNAL_POLL)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
