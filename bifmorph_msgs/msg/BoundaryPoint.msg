@@ -17,6 +17,7 @@ float64 confidence_level    # probability covered by [a_lower, a_upper] (e.g. 0.
 float64 frequency           # oscillation frequency at onset (rad/tau); NaN if not measured
 float64 amplitude           # limit-cycle amplitude of w at x_s (W/h); NaN if not measured
 bool subcritical            # true when the onset jumps to a finite-amplitude cycle
+bool confirmed              # false: the confirmation disagreed with the bracket (low confidence)
 string scenario             # damage scenario the point belongs to
 float64 control_period      # sampling period h of the loop (nondimensional time tau)
 float64 sensor_location     # x_s (nondimensional, X/l)

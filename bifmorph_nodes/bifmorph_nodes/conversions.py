@@ -77,6 +77,7 @@ def measured_point_to_msg(point, *, index: int, scenario: str, control_period: f
         kind=BoundaryPointMsg.KIND_HOPF, a=point.a, b=point.b, a_lower=point.a_lower,
         a_upper=point.a_upper, confidence_level=point.confidence_level,
         frequency=point.frequency, amplitude=point.amplitude, subcritical=point.subcritical,
+        confirmed=point.confirmed,
         scenario=scenario, control_period=control_period, sensor_location=sensor_location,
         actuator_location=actuator_location, index=index)
 

@@ -143,8 +143,12 @@ class DetectorNode(Node):
         except BifmorphError as error:
             self.get_logger().error(f"estimate failed with {len(points)} points: {error}")
             return
+        unconfirmed = sum(not p.confirmed for p in points)
         for result in results:
             msg = estimate_to_msg(result, scenario=scenario)
+            if unconfirmed:  # e.g. sensor noise: the sweep's confirmation disagreed
+                msg.low_confidence = True
+                msg.summary += f" (low confidence: {unconfirmed} unconfirmed boundary points)"
             msg.header.stamp = self.get_clock().now().to_msg()
             self._publisher.publish(msg)
             self.get_logger().info(f"[{result.method}] {result.summary}")

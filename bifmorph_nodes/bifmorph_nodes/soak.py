@@ -10,7 +10,8 @@ its autostart begins the next sweep at the next sample. Every
 ``--sample-period`` seconds the resident memory (RSS, psutil, with any child
 processes) of every node is recorded; the plant's ``plant/status`` gives
 steps per wall second in fixed bins (one minute for runs of six minutes or
-more).
+more), and the machine's load average is recorded beside them (on shared
+cores a rate drift that follows the load is the machine's, not the nodes').
 
 Verdict, per series after a warm-up (the first 20 % of the run, at most two
 minutes): a least-squares line; the trend (slope x analysed duration) counts
@@ -24,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 import tempfile
@@ -208,8 +210,8 @@ def soak(minutes: float, sample_period: float, log_dir: Path, progress=print) ->
                 dead = [n for n, p in zip(SOAK_NODES, processes, strict=True) if not p.running]
                 if dead:
                     raise RuntimeError(f"node(s) {dead} exited during the soak; logs in {log_dir}")
-                samples.append({"t": now - start, **{n: _tree_rss(h) / 1e6
-                                                     for n, h in handles.items()}})
+                samples.append({"t": now - start, "load": os.getloadavg()[0],
+                                **{n: _tree_rss(h) / 1e6 for n, h in handles.items()}})
                 if len(samples) % max(1, round(60 / sample_period)) == 1:
                     steps = watcher.status[-1][1] if watcher.status else 0
                     progress(f"[soak {(now - start) / 60:5.1f} min] step {steps}, "
@@ -236,6 +238,8 @@ def soak(minutes: float, sample_period: float, log_dir: Path, progress=print) ->
         "steps": (steps[-1] - steps[0]) if steps else 0,
         "rss_mb": samples, "memory": {n: t.__dict__ for n, t in memory.items()},
         "rate_bins": bins, "rate": rate_trend.__dict__,
+        # the machine's own drift: a rate trend that follows the load is not the nodes'
+        "load": Trend.fit(minutes_axis, np.array([s["load"] for s in kept])).__dict__,
         "growth": any(t.significant and t.change > 0 for t in memory.values()),
         "drift": rate_trend.significant,
     }
@@ -267,6 +271,11 @@ def format_report(report: dict, machine: dict) -> str:
                      f"{bins[-1]['steps_per_second']:.0f} | {rate['slope_per_minute']:+.2f} | "
                      f"{rate['change']:+.1f} | {rate['residual_std']:.1f} | "
                      f"{'DRIFTS' if rate['significant'] else 'no drift beyond noise'} |")
+    load = report["load"]
+    lines.append(f"| load average (1 min) | {kept[0]['load']:.2f} | {kept[-1]['load']:.2f} | "
+                 f"{load['slope_per_minute']:+.3f} | {load['change']:+.2f} | "
+                 f"{load['residual_std']:.2f} | (the machine: a rate drift that follows it is "
+                 "not the nodes') |")
     lines += ["", f"Machine: {machine_line(machine)}", "",
               "Verdict: " + ("memory grows beyond noise" if report["growth"] else
                              "no memory growth beyond noise")

@@ -58,3 +58,24 @@ def test_one_percent_noise_gives_the_point_or_flags_it(panel, config):
     point = locate(panel, NOISE, **config)
     error = abs(point.a / predicted_a() - 1)
     assert error < ACCURACY or not point.confirmed, (error, point)
+
+
+def test_one_percent_noise_with_the_default_design_finishes_and_flags_the_point(panel):
+    # |w| never falls below the default rest_amplitude under this noise: the sweep
+    # must recognise the noise floor, finish, and flag what it could not confirm
+    point = locate(panel, NOISE)
+    error = abs(point.a / predicted_a() - 1)
+    assert error < ACCURACY or not point.confirmed, (error, point)
+
+
+def test_an_unconfirmed_point_reaches_the_message():
+    from bifmorph_nodes.conversions import measured_point_to_msg
+    from bifmorph_nodes.core.sweep import MeasuredBoundaryPoint
+
+    point = MeasuredBoundaryPoint(a=-460.0, b=0.0, a_lower=-461.0, a_upper=-459.0,
+                                  confidence_level=0.95, frequency=31.0, amplitude=0.06,
+                                  subcritical=True, confirmed=False, strategy="margin",
+                                  probes=5, sim_time=20.0)
+    msg = measured_point_to_msg(point, index=0, scenario="noisy", control_period=H,
+                                sensor_location=0.5, actuator_location=0.5)
+    assert msg.confirmed is False and msg.subcritical is True and msg.a == -460.0

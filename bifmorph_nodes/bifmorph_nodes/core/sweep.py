@@ -88,6 +88,13 @@ DEFAULT_KICK_FORCE = 1.0
 DEFAULT_KICK_SAMPLES = 20
 #: Default ramp increment: 0.1 % of the b = 0 point, the resolution asked for.
 DEFAULT_RAMP_STEP = -0.466
+#: Rest under sensor noise: after the feedback is cut, when the largest |w| of the
+#: last NOISE_FLOOR_BLOCKS flutter periods (~5 time units, over which the free decay
+#: alone, e^(-tau/2), is 0.08) is still NOISE_FLOOR_RATIO of the largest of the
+#: periods before, |w| stopped decaying: it is the noise floor. Windows longer than
+#: the beat of the two modes (~6 time units) keep the beat from looking like a floor.
+NOISE_FLOOR_BLOCKS = 25
+NOISE_FLOOR_RATIO = 0.5
 #: Fraction of the bracket kept clear of its ends when a regula falsi point
 #: is placed (Illinois safeguard: a point glued to an end is replaced by bisection).
 BRACKET_GUARD = 0.1
@@ -458,6 +465,7 @@ class SweepScheduler:
         self._enabled = False
         self._rest_peak = 0.0
         self._rest_count = 0
+        self._rest_peaks = []
         self._ramp_level = 0
 
     def start(self, b_values=None) -> list[Event]:
@@ -906,6 +914,7 @@ class SweepScheduler:
     def _reset_rest(self) -> None:
         self._recovery_start = self._time
         self._rest_peak, self._rest_count = 0.0, 0
+        self._rest_peaks: list[float] = []
         self._after_rest = None
         # rest is judged on the peak |w| over blocks of one flutter period
         self._rest_block = self._block_samples(
@@ -936,7 +945,16 @@ class SweepScheduler:
                         f"{c.recovery_timeout:g} time units", events)
             return
         peak, self._rest_peak, self._rest_count = self._rest_peak, 0.0, 0
-        if peak >= c.rest_amplitude:
+        peaks = self._rest_peaks
+        peaks.append(peak)
+        # with sensor noise |w| never gets below rest_amplitude: once the feedback is
+        # cut the free decay (e^(-tau/2), the aerodynamic damping) must still show over
+        # NOISE_FLOOR_BLOCKS periods, so a peak that stopped falling is the noise floor
+        n = NOISE_FLOOR_BLOCKS
+        at_noise_floor = (not self._enabled and len(peaks) >= 2 * n
+                          and max(peaks[-n:]) < c.jump_amplitude
+                          and max(peaks[-n:]) >= NOISE_FLOOR_RATIO * max(peaks[-2 * n:-n]))
+        if peak >= c.rest_amplitude and not at_noise_floor:
             return
         events.append(Progress(f"at rest after {self._time - self._recovery_start:.3g} "
                                f"time units of recovery"))
