@@ -7,12 +7,14 @@ invalid start-up parameter ends the process with exit code 2 and one line.
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from .core.validation import ParameterError
@@ -21,6 +23,10 @@ from .core.validation import ParameterError
 #: signal is handled by Python when the wait returns, so this bounds how long
 #: Ctrl-C or SIGTERM takes to be noticed.
 SIGNAL_POLL = 0.1
+#: ``BIFMORPH_EXECUTOR=single`` selects rclpy's SingleThreadedExecutor. The default
+#: is rclpy's (experimental in Jazzy) EventsExecutor: measured here, it runs the
+#: lockstep plant-controller loop 2-3.5x faster (e.g. 954-1609 vs 462-472 steps/s).
+EXECUTOR_ENV = "BIFMORPH_EXECUTOR"
 
 
 _interrupted = False
@@ -43,7 +49,8 @@ def run_node(node_class, args=None) -> int:
     code = 0
     try:
         node = node_class()
-        executor = SingleThreadedExecutor()
+        executor = SingleThreadedExecutor() if os.environ.get(EXECUTOR_ENV) == "single" \
+            else EventsExecutor()
         executor.add_node(node)
         while rclpy.ok():
             executor.spin_once(timeout_sec=SIGNAL_POLL)

@@ -35,6 +35,8 @@ ESTIMATE_TYPE = "bifmorph_msgs/msg/DamageEstimate"
 
 #: Two-sided 95 % normal quantile: estimates agree within this many combined sigmas.
 AGREEMENT_Z = 1.96
+#: An estimate whose set of consistent locations is larger has not resolved the location.
+RESOLVED_LOCATIONS = 3
 #: ``b`` values closer than this are the same sweep line.
 B_MATCH = 1e-9
 #: A probe needs at least this many samples in its window to be measured.
@@ -106,11 +108,16 @@ def estimates_agree(a: EstimateSummary, b: EstimateSummary) -> bool:
         return False
     if not a.damage_detected:
         return True
-    level_ok = abs(a.best_level - b.best_level) <= AGREEMENT_Z * math.hypot(
-        a.best_level_std, b.best_level_std)
 
     def inside(x, values):
         return any(abs(x - v) < 1e-9 for v in values)
+
+    if max(len(a.identifiable_set), len(b.identifiable_set)) > RESOLVED_LOCATIONS:
+        # the location is not resolved (e.g. one b value): the best level then only
+        # says which candidate won, so agreeing means sharing consistent locations
+        return any(inside(x, b.identifiable_set) for x in a.identifiable_set)
+    level_ok = abs(a.best_level - b.best_level) <= AGREEMENT_Z * math.hypot(
+        a.best_level_std, b.best_level_std)
 
     location_ok = (inside(a.best_location, b.identifiable_set)
                    or inside(b.best_location, a.identifiable_set)

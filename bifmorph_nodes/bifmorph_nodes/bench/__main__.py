@@ -83,10 +83,10 @@ def _notes(details: dict) -> list[str]:
                      + ros_loop.limit_summary(loop) + ".")
         events = loop["ratios"].get(ros_loop.EVENTS_PINGPONG)
         if events is not None:
-            notes.append(f"ROS loop, tried: the same ping-pong on rclpy's EventsExecutor ran "
-                         f"{events['median']:.2f}x the SingleThreadedExecutor one (the "
-                         "executor, not DDS, bounds the transport; node_main.run_node uses "
-                         "the latter).")
+            notes.append(f"ROS loop, tried: the same ping-pong on {loop['other_executor']} "
+                         f"ran {events['median']:.2f}x the one on {loop['executor']} (the "
+                         "executor the nodes use, node_main.run_node); with rclpy the executor,"
+                         " not DDS, bounds the transport.")
     return notes
 
 

@@ -2,9 +2,8 @@
 
 Two processes, like plant and controller, with the same message types,
 field contents, topics and QoS (:data:`topics.LOOP_QOS`) and the same
-executor pattern as every node (:func:`node_main.run_node`: a
-``SingleThreadedExecutor`` spun with ``spin_once``), but no model, no
-control law and no side streams::
+executor pattern as :func:`node_main.run_node` had (a ``SingleThreadedExecutor``
+spun with ``spin_once``), but no model, no control law and no side streams::
 
     python -m bifmorph_nodes.bench.pingpong echo
     python -m bifmorph_nodes.bench.pingpong ping --warmup 1 --duration 5
@@ -32,7 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 from bifmorph_msgs.msg import ActuatorCommand, SensorSample
 
 from .. import topics
-from ..node_main import SIGNAL_POLL, run_node
+from ..node_main import SIGNAL_POLL
 
 #: Seconds the ping waits for the echo to be matched before it gives up.
 MATCH_TIMEOUT = 20.0
@@ -98,15 +97,13 @@ def make_executor(kind: str):
 
 
 def run_echo(executor_kind: str, ros_args: list[str]) -> int:
-    """Answer samples until SIGINT, on the nodes' own loop or on ``executor_kind``."""
-    if executor_kind == "single":
-        return run_node(Echo, ["prog", *ros_args])
+    """Answer samples on ``executor_kind`` until SIGINT (both sides always use the same)."""
     rclpy.init(args=["prog", *ros_args])
     node = Echo()
     executor = make_executor(executor_kind)
     executor.add_node(node)
     try:
-        while rclpy.ok():  # spin() of the EventsExecutor answered nothing here
+        while rclpy.ok():  # spin() of the EventsExecutor answered nothing here (Jazzy)
             executor.spin_once(timeout_sec=SIGNAL_POLL)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

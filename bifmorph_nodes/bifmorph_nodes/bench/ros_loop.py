@@ -56,7 +56,21 @@ RATIO_GOAL = 0.8
 NO_SIDE_STREAMS = {"shape_period": 1000.0, "clock_decimation": 10000}
 #: Names of the full run's extra variants.
 SIDE_STREAMS_OFF = "loop, side streams off"
-EVENTS_PINGPONG = "pingpong, EventsExecutor"
+OTHER_EXECUTOR_PINGPONG = "pingpong, other executor"
+EVENTS_PINGPONG = OTHER_EXECUTOR_PINGPONG  # the name __main__ reads
+
+
+def node_executor() -> str:
+    """The executor the nodes spin on (``events`` or ``single``), as node_main picks it.
+
+    The ping-pong baseline uses the same one, so the ratio compares like with like.
+    """
+    from .. import node_main
+
+    variable = getattr(node_main, "EXECUTOR_ENV", None)
+    if variable is None:  # a node_main without the choice: SingleThreadedExecutor
+        return "single"
+    return "single" if os.environ.get(variable, "") == "single" else "events"
 #: Prefix of the one result line a profiling process prints.
 RESULT_MARKER = "BENCH_RESULT "
 #: Directory of the domain lock files, shared with ``tests/conftest.py`` so a
@@ -310,7 +324,6 @@ class _Timer:
 def _profile_node(role: str, warmup: float, duration: float, ros_args: list[str]) -> int:
     """Run the plant or controller node with timed callbacks; print one result line."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     timers = {}
@@ -333,7 +346,9 @@ def _profile_node(role: str, warmup: float, duration: float, ros_args: list[str]
     else:
         node._controller.answer = timer("control law").wrap(node._controller.answer)
         node._publisher.publish = timer("publish command").wrap(node._publisher.publish)
-    executor = SingleThreadedExecutor()
+    from .pingpong import make_executor
+
+    executor = make_executor(node_executor())  # the executor the nodes spin on
     executor.add_node(node)
     callback = timers["callback"]
     try:
@@ -409,12 +424,15 @@ def run(quick: bool = False, log_dir: str | os.PathLike | None = None) -> dict:
         Where the processes' logs go (a temporary directory by default).
     """
     rounds, warmup, duration = (2, 0.5, 1.5) if quick else (3, 1.0, 5.0)
+    executor = node_executor()
+    other = "single" if executor == "events" else "events"
     variants = {"loop": lambda d: measure_loop(d, warmup, duration),
-                "pingpong": lambda d: measure_pingpong(d, warmup, duration)}
-    if not quick:  # what was tried: fewer plant streams, a faster executor
+                "pingpong": lambda d: measure_pingpong(d, warmup, duration, executor)}
+    if not quick:  # what was tried: fewer plant streams, the other executor
         variants[SIDE_STREAMS_OFF] = lambda d: measure_loop(d, warmup, duration,
                                                             plant_params=NO_SIDE_STREAMS)
-        variants[EVENTS_PINGPONG] = lambda d: measure_pingpong(d, warmup, duration, "events")
+        variants[OTHER_EXECUTOR_PINGPONG] = lambda d: measure_pingpong(d, warmup, duration,
+                                                                       other)
     with contextlib.ExitStack() as stack:
         if log_dir is None:
             log_dir = stack.enter_context(tempfile.TemporaryDirectory(prefix="bench-ros-loop-"))
@@ -432,6 +450,7 @@ def run(quick: bool = False, log_dir: str | os.PathLike | None = None) -> dict:
               for v in variants if v != "pingpong"}
     loop_tau = summarize(r["tau_per_second"] for r in measurements["loop"])
     return {"quick": quick, "rounds": rounds, "warmup_s": warmup, "window_s": duration,
+            "executor": executor, "other_executor": other,
             "gain_a": LOOP_GAIN, "sensor_noise": LOOP_NOISE, "rates": rates, "ratios": ratios,
             "loop_tau_per_second": loop_tau, "profile": profile, "measurements": measurements,
             "goal_met": ratios["loop"]["median"] >= RATIO_GOAL}
@@ -456,7 +475,9 @@ def limit_summary(report: dict) -> str:
 def table_rows(report: dict) -> list[Row]:
     """Rows of the bench table."""
     rates, ratios = report["rates"], report["ratios"]
-    pingpong = f"ping-pong {format_spread(rates['pingpong'], '.0f')} round trips/s"
+    names = {"single": "SingleThreadedExecutor", "events": "EventsExecutor"}
+    pingpong = (f"ping-pong ({names[report['executor']]}, as the nodes) "
+                f"{format_spread(rates['pingpong'], '.0f')} round trips/s")
     rows = [Row("ROS loop", "plant + controller lockstep, steps/s",
                 format_spread(rates["loop"], ".0f"), pingpong, ratios["loop"]["median"],
                 f">= {RATIO_GOAL:g}x", ratios["loop"]["median"] >= RATIO_GOAL)]
@@ -464,10 +485,10 @@ def table_rows(report: dict) -> list[Row]:
         rows.append(Row("ROS loop", "tried: same, plant/shape and /clock off, steps/s",
                         format_spread(rates[SIDE_STREAMS_OFF], ".0f"), pingpong,
                         ratios[SIDE_STREAMS_OFF]["median"]))
-    if EVENTS_PINGPONG in rates:
-        rows.append(Row("ROS loop", "tried: ping-pong on rclpy's EventsExecutor, round trips/s",
-                        format_spread(rates[EVENTS_PINGPONG], ".0f"), pingpong,
-                        ratios[EVENTS_PINGPONG]["median"]))
+    if OTHER_EXECUTOR_PINGPONG in rates:
+        rows.append(Row("ROS loop", f"tried: ping-pong on {names[report['other_executor']]}, "
+                        "round trips/s", format_spread(rates[OTHER_EXECUTOR_PINGPONG], ".0f"),
+                        pingpong, ratios[OTHER_EXECUTOR_PINGPONG]["median"]))
     rows.append(Row("ROS loop", "simulated tau per wall s (h = 0.0005)",
                     format_spread(report["loop_tau_per_second"], ".3f")))
     return rows

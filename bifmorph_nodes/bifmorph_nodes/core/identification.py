@@ -111,6 +111,8 @@ MIN_CONFIDENT_POINTS = 3
 #: sweep's own bias is ~0.005 % (measured), and a real rig is further from
 #: any model. Without it a healthy panel fits "0.3 % damage" (seen over ROS).
 MODEL_ERROR = 5e-4
+#: Candidates whose chi-square is within this of the smallest fit equally well.
+TIE_CHI2 = 0.01
 
 
 # ---------------------------------------------------------------------------------------
@@ -789,7 +791,10 @@ class PanelDamageIdentifier:
                     j, b, a, a0, weights, levels[j])
             except ConvergenceError:
                 continue  # the model has no Hopf point near the prediction: keep the linear fit
-        best = int(np.argmin(chi2))
+        # fits the data cannot tell apart (e.g. every candidate fits one point exactly):
+        # take the least damage that explains the measured shift
+        ties = np.flatnonzero(chi2 - chi2.min() <= TIE_CHI2)
+        best = int(ties[np.argmin(np.abs(levels[ties]))])
         reduced = chi2[best] / (n - 1) if n > 1 else 1.0
         threshold = stats.chi2.ppf(SET_CONFIDENCE, 1) * max(1.0, reduced)
         delta = chi2 - chi2[best]
