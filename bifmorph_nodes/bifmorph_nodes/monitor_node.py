@@ -260,6 +260,9 @@ def lower_priority(niceness: int) -> str:
 class MonitorNode(Node):
     """Logs the node set to Rerun; see the module docstring."""
 
+    #: it takes messages from its subscriptions itself: see node_main.EXECUTOR_ENV
+    events_executor = False
+
     def __init__(self):
         super().__init__("monitor")
         self._parameter_table = ParameterTable(self, PARAMETERS, build_config)

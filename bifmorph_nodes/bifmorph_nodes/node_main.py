@@ -26,6 +26,9 @@ SIGNAL_POLL = 0.1
 #: ``BIFMORPH_EXECUTOR=single`` selects rclpy's SingleThreadedExecutor. The default
 #: is rclpy's (experimental in Jazzy) EventsExecutor: measured here, it runs the
 #: lockstep plant-controller loop 2-3.5x faster (e.g. 954-1609 vs 462-472 steps/s).
+#: A node class with ``events_executor = False`` always gets the SingleThreadedExecutor
+#: (the recorder and the monitor take messages from their subscriptions themselves,
+#: which the EventsExecutor does not support: "null argument to internal routine").
 EXECUTOR_ENV = "BIFMORPH_EXECUTOR"
 
 
@@ -49,8 +52,9 @@ def run_node(node_class, args=None) -> int:
     code = 0
     try:
         node = node_class()
-        executor = SingleThreadedExecutor() if os.environ.get(EXECUTOR_ENV) == "single" \
-            else EventsExecutor()
+        single = os.environ.get(EXECUTOR_ENV) == "single" or \
+            not getattr(node_class, "events_executor", True)
+        executor = SingleThreadedExecutor() if single else EventsExecutor()
         executor.add_node(node)
         while rclpy.ok():
             executor.spin_once(timeout_sec=SIGNAL_POLL)

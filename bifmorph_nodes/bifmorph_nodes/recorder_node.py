@@ -162,6 +162,9 @@ class _WriterThread(threading.Thread):
 class RecorderNode(Node):
     """Records the selected topics; see the module docstring."""
 
+    #: it takes messages from its subscriptions itself: see node_main.EXECUTOR_ENV
+    events_executor = False
+
     def __init__(self):
         super().__init__("recorder")
         self._parameter_table = ParameterTable(self, PARAMETERS, _config)
