@@ -5,9 +5,10 @@ Run ``python -m bifmorph_nodes.bench [--quick] [--output-dir out/bench] [--only 
 Runs, in order: the integrator against ``solve_ivp`` (:mod:`.integrator`),
 the closed loop over ROS against a bare ping-pong (:mod:`.ros_loop`), the
 time to a boundary point against the paper's ramp (:mod:`.time_to_boundary`),
-the recorder (:mod:`.recorder`) and the 2-DOF identification against the
-Cramer-Rao bound (:mod:`.identification`). Prints the table and writes
-``bench.json`` (with every detail) and ``bench.md`` to the output directory.
+the recorder (:mod:`.recorder`), the monitor's cost (:mod:`.monitor`) and
+the 2-DOF identification against the Cramer-Rao bound (:mod:`.identification`).
+Prints the table and writes ``bench.json`` (with every detail) and
+``bench.md`` to the output directory.
 A benchmark that fails becomes a row saying so; the others still run.
 Full run ~6 minutes here, ``--quick`` ~2.5 (both longer when the cores are
 oversubscribed).
@@ -19,7 +20,7 @@ import sys
 import time
 import traceback
 
-from . import identification, integrator, recorder, ros_loop, time_to_boundary
+from . import identification, integrator, monitor, recorder, ros_loop, time_to_boundary
 from .report import Row, format_text, machine_info, write_report
 
 
@@ -69,6 +70,7 @@ BENCHES = {
     "time_to_boundary": (time_to_boundary.run, time_to_boundary_rows,
                          time_to_boundary.format_table),
     "recorder": (recorder.run, recorder.table_rows, recorder.format_table),
+    "monitor": (monitor.run, monitor.table_rows, monitor.format_table),
     "identification": (identification.run, identification.table_rows,
                        identification.format_table),
 }
