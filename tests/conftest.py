@@ -7,21 +7,17 @@ this machine never share a domain) with discovery limited to localhost.
 
 from __future__ import annotations
 
-import fcntl
-import itertools
 import os
 import tempfile
 from pathlib import Path
 
 import pytest
 
-from bifmorph_nodes.testing import MAX_DOMAIN_ID, NodeProcess
+from bifmorph_nodes.testing import NodeProcess, acquire_domain
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 INSTALL_PREFIX = REPO_ROOT / 'ros_ws' / 'install'
 
-_DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / 'bifmorph-ros-domains'
-_domain_counter = itertools.count()
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -29,26 +25,10 @@ def pytest_configure(config: pytest.Config) -> None:
     os.environ.setdefault('ROS_LOG_DIR', tempfile.mkdtemp(prefix='bifmorph-ros-log-'))
 
 
-def _acquire_domain() -> tuple[int, int]:
-    """Lock and return a free domain id in 1..MAX_DOMAIN_ID (and the lock's fd)."""
-    _DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    start = (os.getpid() * 7 + next(_domain_counter)) % MAX_DOMAIN_ID
-    for offset in range(MAX_DOMAIN_ID):
-        domain_id = (start + offset) % MAX_DOMAIN_ID + 1
-        fd = os.open(_DOMAIN_LOCK_DIR / f'{domain_id}.lock', os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            continue
-        return domain_id, fd
-    raise RuntimeError(f'all ROS domain ids 1..{MAX_DOMAIN_ID} are in use by other test runs')
-
-
 @pytest.fixture(autouse=True)
 def ros_domain_id(monkeypatch: pytest.MonkeyPatch) -> int:
     """This test's own ROS_DOMAIN_ID (also exported), with localhost-only discovery."""
-    domain_id, fd = _acquire_domain()
+    domain_id, fd = acquire_domain()
     monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     try:
@@ -68,7 +48,7 @@ def ros_domain_pool():
     def acquire(count: int) -> list[int]:
         ids = []
         for _ in range(count):
-            domain_id, fd = _acquire_domain()
+            domain_id, fd = acquire_domain()
             held.append(fd)
             ids.append(domain_id)
         return ids

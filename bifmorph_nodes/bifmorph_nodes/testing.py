@@ -16,6 +16,8 @@ Typical use, with ``scripts/env.sh`` sourced (so the installed executables in
 
 from __future__ import annotations
 
+import fcntl
+import itertools
 import json
 import math
 import numbers
@@ -41,6 +43,31 @@ DEFAULT_GRAPH_TIMEOUT = 15.0
 
 #: Largest ROS domain id that is safe with Fast DDS on Linux (port range).
 MAX_DOMAIN_ID = 101
+
+
+#: Lock files that keep concurrent test and bench runs on distinct ROS domains.
+DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / 'bifmorph-ros-domains'
+_domain_counter = itertools.count()
+
+
+def acquire_domain() -> tuple[int, int]:
+    """Lock a free ROS domain id in 1..MAX_DOMAIN_ID; returns it and the lock's fd.
+
+    A new id each time (a stale participant of the last run never shares the
+    domain); ``os.close(fd)`` releases it.
+    """
+    DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    start = (os.getpid() * 7 + next(_domain_counter)) % MAX_DOMAIN_ID
+    for offset in range(MAX_DOMAIN_ID):
+        domain_id = (start + offset) % MAX_DOMAIN_ID + 1
+        fd = os.open(DOMAIN_LOCK_DIR / f'{domain_id}.lock', os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        return domain_id, fd
+    raise RuntimeError(f'all ROS domain ids 1..{MAX_DOMAIN_ID} are in use by other runs')
 
 
 class NodeProcessError(RuntimeError):

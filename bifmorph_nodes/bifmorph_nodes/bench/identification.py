@@ -13,8 +13,6 @@ does per estimate) on the same design.
 """
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
 
@@ -28,7 +26,7 @@ from ..core.identification import (
     monte_carlo_two_dof,
 )
 from ..core.two_dof import TwoDofParameters, hopf_boundary_a
-from .report import Row, format_spread, summarize
+from .report import Row, bench_main, format_spread, summarize
 
 #: Sets per Monte Carlo (the paper's 10,000).
 SETS = 10_000
@@ -107,14 +105,9 @@ def format_table(report: dict) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m bifmorph_nodes.bench.identification",
-                                     description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="3 seeds instead of 7")
-    parser.add_argument("--json", action="store_true", help="print the report as JSON")
-    args = parser.parse_args(argv)
-    report = run(quick=args.quick)
-    print(json.dumps(report, indent=2) if args.json else format_table(report))
-    return 0
+    return bench_main(__doc__, run, format_table,
+                      prog="python -m bifmorph_nodes.bench.identification",
+                      quick_help="3 seeds instead of 7", argv=argv)
 
 
 if __name__ == "__main__":

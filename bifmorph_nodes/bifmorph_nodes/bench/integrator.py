@@ -17,8 +17,6 @@ shared and noisy), medians over repeats with the interquartile range.
 """
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import time
 from functools import partial
@@ -30,6 +28,7 @@ from scipy.integrate import solve_ivp
 from ..core.feedback import FeedbackLaw
 from ..core.integrator import ClosedLoopIntegrator, HeldForceIntegrator
 from ..core.panel import PanelModel, PanelParameters
+from .report import bench_main
 
 #: Sections of the cost-scaling rows (the paper's m = 80 and two octaves around).
 SECTIONS = (40, 80, 160, 320)
@@ -311,13 +310,9 @@ def format_table(report: dict) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="short run (< 30 s)")
-    parser.add_argument("--json", action="store_true", help="print the report as JSON")
-    args = parser.parse_args(argv)
-    report = run(quick=args.quick)
-    print(json.dumps(report, indent=2) if args.json else format_table(report))
-    return 0
+    return bench_main(__doc__, run, format_table,
+                      prog="python -m bifmorph_nodes.bench.integrator",
+                      quick_help="short run (< 30 s)", argv=argv)
 
 
 if __name__ == "__main__":

@@ -182,3 +182,17 @@ def _jsonable(value):
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"{type(value).__name__} is not JSON serializable")
+
+
+def bench_main(module_doc: str, run, format_table, *, prog: str, quick_help: str,
+               argv=None) -> int:
+    """``python -m bifmorph_nodes.bench.<name> [--quick] [--json]`` for one benchmark."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog=prog, description=module_doc.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help=quick_help)
+    parser.add_argument("--json", action="store_true", help="print the report as JSON")
+    args = parser.parse_args(argv)
+    report = run(quick=args.quick)
+    print(json.dumps(report, indent=2) if args.json else format_table(report))
+    return 0

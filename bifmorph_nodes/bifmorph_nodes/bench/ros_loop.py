@@ -29,8 +29,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import fcntl
-import itertools
 import json
 import os
 import sys
@@ -41,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..testing import MAX_DOMAIN_ID, NodeProcess, NodeProcessError
+from ..testing import NodeProcess, NodeProcessError, acquire_domain
 from .report import Row, format_spread, summarize
 
 #: Controller gain of the benchmark loop: stable, 14 % short of the b = 0
@@ -73,9 +71,6 @@ def node_executor() -> str:
     return "single" if os.environ.get(variable, "") == "single" else "events"
 #: Prefix of the one result line a profiling process prints.
 RESULT_MARKER = "BENCH_RESULT "
-#: Directory of the domain lock files, shared with ``tests/conftest.py`` so a
-#: bench and a test run never use the same domain.
-DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "bifmorph-ros-domains"
 #: Seconds to wait for a result line or the first status message.
 RESULT_TIMEOUT = 60.0
 #: Seconds a node may take to show up on the graph: starting Python and rclpy
@@ -85,29 +80,14 @@ GRAPH_TIMEOUT = 45.0
 ATTEMPTS = 2
 
 
-_DOMAIN_COUNTER = itertools.count()
-
-
 @contextlib.contextmanager
 def private_domain() -> Iterator[int]:
-    """A ROS domain id in 1..MAX_DOMAIN_ID held (file lock) for the duration."""
-    DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    # a new id each time: no stale participant of the last run shares the domain
-    start = (os.getpid() * 7 + next(_DOMAIN_COUNTER)) % MAX_DOMAIN_ID
-    for offset in range(MAX_DOMAIN_ID):
-        domain_id = (start + offset) % MAX_DOMAIN_ID + 1
-        fd = os.open(DOMAIN_LOCK_DIR / f"{domain_id}.lock", os.O_CREAT | os.O_RDWR, 0o666)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            continue
-        try:
-            yield domain_id
-        finally:
-            os.close(fd)
-        return
-    raise RuntimeError(f"all ROS domain ids 1..{MAX_DOMAIN_ID} are in use")
+    """A ROS domain id held (file lock, shared with the tests) for the duration."""
+    domain_id, fd = acquire_domain()
+    try:
+        yield domain_id
+    finally:
+        os.close(fd)
 
 
 def python_module(module: str, *args: str, **kwargs) -> NodeProcess:

@@ -22,8 +22,6 @@ are medians over repeats of the (cheap) margin run, one ramp run.
 """
 from __future__ import annotations
 
-import argparse
-import json
 import statistics
 import time
 
@@ -33,6 +31,7 @@ from ..core.loop_simulation import SampledLoopSimulation
 from ..core.panel import PanelModel, PanelParameters
 from ..core.stability import SampledLoop
 from ..core.sweep import BoundaryFound, SweepConfig, SweepScheduler, run_sweep
+from .report import bench_main
 
 #: Control period (DESIGN.md default).
 PERIOD = 0.0005
@@ -126,13 +125,9 @@ def format_table(report: dict) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="start 3 %% short (~30 s CPU)")
-    parser.add_argument("--json", action="store_true", help="print the report as JSON")
-    args = parser.parse_args(argv)
-    report = run(quick=args.quick)
-    print(json.dumps(report, indent=2) if args.json else format_table(report))
-    return 0
+    return bench_main(__doc__, run, format_table,
+                      prog="python -m bifmorph_nodes.bench.time_to_boundary",
+                      quick_help="start 3 %% short (~30 s CPU)", argv=argv)
 
 
 if __name__ == "__main__":
