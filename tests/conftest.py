@@ -98,3 +98,15 @@ def node_process(ros_domain_id: int, tmp_path: Path):
     finally:
         for process in reversed(started):
             process.close()
+
+
+@pytest.fixture
+def probe(ros_context):
+    """A :class:`nodes.node_probe.Probe` on this test's ROS domain (node and fault tests)."""
+    from nodes.node_probe import Probe
+
+    probe = Probe(ros_context)
+    try:
+        yield probe
+    finally:
+        probe.destroy()
