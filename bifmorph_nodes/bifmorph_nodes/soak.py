@@ -10,15 +10,20 @@ its autostart begins the next sweep at the next sample. Every
 ``--sample-period`` seconds the resident memory (RSS, psutil, with any child
 processes) of every node is recorded; the plant's ``plant/status`` gives
 steps per wall second in fixed bins (one minute for runs of six minutes or
-more), and the machine's load average is recorded beside them (on shared
-cores a rate drift that follows the load is the machine's, not the nodes').
+more). To say whose a rate drift is, every sample also records each node's
+CPU time (so its CPU microseconds per loop step) and the machine's busy CPU
+time (psutil, all processes); what the rest of the machine uses is the busy
+time less the nodes' and this process's.
 
 Verdict, per series after a warm-up (the first 20 % of the run, at most two
 minutes): a least-squares line; the trend (slope x analysed duration) counts
 as growth or drift only if it exceeds twice the residual standard deviation
 (the series' own noise), three standard errors of the slope, and 1 % of the
 series' mean.
-Exit code 0 when nothing grows or drifts beyond noise, 1 otherwise.
+A rate drift is the nodes' when some node's CPU per step rises with it (or
+nothing explains it); it is the machine's when the nodes' CPU per step stays
+flat while the other processes' CPU use rises (the shared cores).
+Exit code 0 when no memory grows and no drift is the nodes', 1 otherwise.
 """
 from __future__ import annotations
 
@@ -54,6 +59,9 @@ SLOPE_SIGMAS = 3.0
 #: ... and this fraction of the series' mean: RSS is steady to a few pages, so
 #: a statistically clear 50 kB is no leak (1 % of ~140 MB is 1.4 MB).
 RELATIVE_FLOOR = 0.01
+#: Change in the other processes' CPU use (cores) below which it explains nothing:
+#: their mean is near zero on a quiet machine, so the relative floor cannot serve.
+OTHERS_FLOOR = 0.05
 #: Rate bins: one minute, or a sixth of a short run.
 RATE_BIN = 60.0
 
@@ -87,18 +95,44 @@ class Trend:
         return cls(float(slope), change, sigma, stderr, int(minutes.size), bool(significant))
 
 
-def _tree_rss(process: psutil.Process) -> int:
+def _tree_usage(process: psutil.Process) -> tuple[int, float]:
+    """``(RSS bytes, CPU seconds)`` of a process with its children."""
     try:
         members = [process, *process.children(recursive=True)]
     except psutil.NoSuchProcess:
-        return 0
-    total = 0
+        return 0, 0.0
+    rss, cpu = 0, 0.0
     for member in members:
         try:
-            total += member.memory_info().rss
+            with member.oneshot():
+                rss += member.memory_info().rss
+                times = member.cpu_times()
         except psutil.NoSuchProcess:
-            pass
-    return total
+            continue
+        cpu += times.user + times.system
+    return rss, cpu
+
+
+def _machine_busy() -> float:
+    """CPU seconds the whole machine has spent busy (all cores, all processes)."""
+    times = psutil.cpu_times()
+    return sum(times) - times.idle - getattr(times, "iowait", 0.0)
+
+
+def _cpu_series(samples: list[dict]) -> dict[str, np.ndarray]:
+    """Per sample interval: each node's CPU us per step, the others' CPU (cores)."""
+    t = np.array([s["t"] for s in samples])
+    steps = np.diff(np.array([s["step"] for s in samples], dtype=float))
+    moved = steps > 0
+    series = {"minute": (t[1:] / 60)[moved]}
+    nodes = 0.0
+    for name in SOAK_NODES:
+        cpu = np.diff(np.array([s[f"{name}_cpu"] for s in samples]))
+        nodes = nodes + cpu
+        series[name] = (cpu / np.where(moved, steps, 1) * 1e6)[moved]
+    others = np.diff(np.array([s["machine_busy"] - s["soak_cpu"] for s in samples])) - nodes
+    series["others"] = (others / np.diff(t))[moved]
+    return series
 
 
 class _Watcher:
@@ -166,6 +200,23 @@ class _Watcher:
         self.context.try_shutdown()
 
 
+def drift_owner(rate: Trend, cpu: dict[str, Trend]) -> str:
+    """Whose a loop-rate trend is: ``none``, ``machine`` or ``nodes``.
+
+    ``cpu`` holds each node's CPU-per-step trend and ``others``, the rest of
+    the machine's CPU use. The machine's when no node's cost per step rises
+    and the others' CPU use moved against the rate; otherwise the nodes'.
+    """
+    if not rate.significant:
+        return "none"
+    nodes_cost_rises = any(t.significant and t.change > 0
+                           for name, t in cpu.items() if name != "others")
+    others = cpu["others"]
+    machine_explains = (others.significant and abs(others.change) > OTHERS_FLOOR
+                        and others.change * rate.change < 0)
+    return "machine" if machine_explains and not nodes_cost_rises else "nodes"
+
+
 def _node_processes(domain_id: int, log_dir: Path) -> list[NodeProcess]:
     from .launcher import config_path
 
@@ -204,17 +255,22 @@ def soak(minutes: float, sample_period: float, log_dir: Path, progress=print) ->
                 process.wait_for_graph(name)
             handles = {name: psutil.Process(p.pid) for name, p in zip(SOAK_NODES, processes,
                                                                        strict=True)}
+            this = psutil.Process()
             start = time.monotonic()
             samples = []
             while (now := time.monotonic()) - start < duration:
                 dead = [n for n, p in zip(SOAK_NODES, processes, strict=True) if not p.running]
                 if dead:
                     raise RuntimeError(f"node(s) {dead} exited during the soak; logs in {log_dir}")
-                samples.append({"t": now - start, "load": os.getloadavg()[0],
-                                **{n: _tree_rss(h) / 1e6 for n, h in handles.items()}})
+                sample = {"t": now - start, "load": os.getloadavg()[0],
+                          "step": watcher.status[-1][1] if watcher.status else 0,
+                          "machine_busy": _machine_busy(), "soak_cpu": sum(this.cpu_times()[:2])}
+                for name, handle in handles.items():
+                    rss, cpu = _tree_usage(handle)
+                    sample[name], sample[f"{name}_cpu"] = rss / 1e6, cpu
+                samples.append(sample)
                 if len(samples) % max(1, round(60 / sample_period)) == 1:
-                    steps = watcher.status[-1][1] if watcher.status else 0
-                    progress(f"[soak {(now - start) / 60:5.1f} min] step {steps}, "
+                    progress(f"[soak {(now - start) / 60:5.1f} min] step {sample['step']}, "
                              f"{watcher.sweeps} sweeps, {len(watcher.points)} points, RSS "
                              + ", ".join(f"{n} {samples[-1][n]:.0f} MB" for n in SOAK_NODES))
                 watcher.spin_for(min(sample_period, max(0.0, duration - (now - start))))
@@ -230,6 +286,9 @@ def soak(minutes: float, sample_period: float, log_dir: Path, progress=print) ->
     bins = _rate_bins(watcher.status, start + warmup, end)
     rate_trend = Trend.fit(np.array([b["minute"] for b in bins]) + warmup / 60,
                            np.array([b["steps_per_second"] for b in bins]))
+    cpu = _cpu_series(kept)
+    cpu_trends = {name: Trend.fit(cpu["minute"], values) for name, values in cpu.items()
+                  if name != "minute"}
     steps = [s for t, s in watcher.status if t >= start]
     return {
         "minutes": minutes, "sample_period_s": sample_period, "warmup_s": warmup,
@@ -240,8 +299,11 @@ def soak(minutes: float, sample_period: float, log_dir: Path, progress=print) ->
         "rate_bins": bins, "rate": rate_trend.__dict__,
         # the machine's own drift: a rate trend that follows the load is not the nodes'
         "load": Trend.fit(minutes_axis, np.array([s["load"] for s in kept])).__dict__,
+        "cpu_per_step_us": {n: cpu[n].tolist() for n in SOAK_NODES},
+        "others_cpu_cores": cpu["others"].tolist(),
+        "cpu": {n: t.__dict__ for n, t in cpu_trends.items()},
         "growth": any(t.significant and t.change > 0 for t in memory.values()),
-        "drift": rate_trend.significant,
+        "drift": rate_trend.significant, "drift_owner": drift_owner(rate_trend, cpu_trends),
     }
 
 
@@ -271,16 +333,27 @@ def format_report(report: dict, machine: dict) -> str:
                      f"{bins[-1]['steps_per_second']:.0f} | {rate['slope_per_minute']:+.2f} | "
                      f"{rate['change']:+.1f} | {rate['residual_std']:.1f} | "
                      f"{'DRIFTS' if rate['significant'] else 'no drift beyond noise'} |")
+    for name in (*SOAK_NODES, "others"):
+        trend, values = report["cpu"][name], (report["cpu_per_step_us"].get(name)
+                                               or report["others_cpu_cores"])
+        label = (f"{name} CPU us per step" if name != "others" else
+                 "other processes' CPU (cores)")
+        rises = trend["significant"] and trend["change"] > 0
+        lines.append(f"| {label} | {values[0]:.3g} | {values[-1]:.3g} | "
+                     f"{trend['slope_per_minute']:+.3g} | {trend['change']:+.3g} | "
+                     f"{trend['residual_std']:.3g} | {'RISES' if rises else 'flat'} |")
     load = report["load"]
     lines.append(f"| load average (1 min) | {kept[0]['load']:.2f} | {kept[-1]['load']:.2f} | "
                  f"{load['slope_per_minute']:+.3f} | {load['change']:+.2f} | "
-                 f"{load['residual_std']:.2f} | (the machine: a rate drift that follows it is "
-                 "not the nodes') |")
+                 f"{load['residual_std']:.2f} | |")
+    owner = {"none": "no loop-rate drift beyond noise",
+             "machine": "the loop rate drifts, but the nodes' CPU per step stays flat while "
+                        "the other processes' CPU use rises: the machine's drift, not the nodes'",
+             "nodes": "the loop rate drifts and it is the nodes' (their CPU per step rises, "
+                      "or nothing on the machine explains it)"}[report["drift_owner"]]
     lines += ["", f"Machine: {machine_line(machine)}", "",
               "Verdict: " + ("memory grows beyond noise" if report["growth"] else
-                             "no memory growth beyond noise")
-              + "; " + ("the loop rate drifts" if report["drift"] else
-                        "no loop-rate drift beyond noise") + "."]
+                             "no memory growth beyond noise") + "; " + owner + "."]
     return "\n".join(lines) + "\n"
 
 
@@ -305,7 +378,7 @@ def main(argv=None) -> int:
     (output / "soak.json").write_text(json.dumps({"machine": machine, **report}, indent=2))
     (output / "soak.md").write_text(text)
     print(f"wrote {output / 'soak.json'} and {output / 'soak.md'}; node logs in {log_dir}")
-    return 1 if report["growth"] or report["drift"] else 0
+    return 1 if report["growth"] or report["drift_owner"] == "nodes" else 0
 
 
 if __name__ == "__main__":

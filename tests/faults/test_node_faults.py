@@ -10,6 +10,9 @@ import time
 
 from bifmorph_msgs.msg import BoundaryPoint, DamageEstimate, PlantStatus
 from bifmorph_nodes import topics
+from bifmorph_nodes.core.boundary import hopf_point
+from bifmorph_nodes.core.panel import PanelModel
+from bifmorph_nodes.core.stability import SampledLoop
 from bifmorph_nodes.detector_node import ESTIMATE_QOS
 
 H = 0.001
@@ -21,6 +24,7 @@ SAFE_MARGIN = 1.5
 
 def test_killed_controller_makes_the_plant_safe_and_a_restart_resumes(node_process, probe):
     statuses = probe.collect(PlantStatus, topics.PLANT_STATUS, topics.LATCHED_QOS)
+    points = probe.collect(BoundaryPoint, topics.BOUNDARY, topics.BOUNDARY_QOS)
     plant = node_process("plant", params={"control_period": H,
                                           "command_timeout": COMMAND_TIMEOUT})
     scheduler = node_process("scheduler", params={"b_values": [0.0]})
@@ -37,6 +41,7 @@ def test_killed_controller_makes_the_plant_safe_and_a_restart_resumes(node_proce
 
     assert controller.kill() == -9
     killed = time.monotonic()
+    assert not points, "the sweep ended before the controller was killed"
     assert probe.spin_until(lambda: statuses[-1].state == PlantStatus.STATE_SAFE,
                             timeout=COMMAND_TIMEOUT + 10.0), "the plant never went safe"
     went_safe = time.monotonic() - killed
@@ -53,6 +58,11 @@ def test_killed_controller_makes_the_plant_safe_and_a_restart_resumes(node_proce
                    "[recovering] b=0: restarting after a plant fault")
     assert probe.spin_until(lambda: all(line in scheduler.log() for line in restarted_b),
                             timeout=20.0), scheduler.log()
+    # the restarted b ends in its boundary point, where the same sampled loop predicts it
+    assert probe.spin_until(lambda: points, timeout=120.0), scheduler.log()[-3000:]
+    predicted = hopf_point(PanelModel(), 0.0, SampledLoop(H, hold="integrator")).a
+    assert points[0].b == 0.0 and points[0].confirmed
+    assert abs(points[0].a - predicted) / abs(predicted) < 0.005, (points[0].a, predicted)
     assert plant.interrupt() == 0 and scheduler.interrupt() == 0
 
 

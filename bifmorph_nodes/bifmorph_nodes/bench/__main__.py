@@ -32,15 +32,23 @@ def integrator_rows(report: dict) -> list[Row]:
                 "(CPU)", f"{cost['median']:.1f} (IQR {cost['iqr']:.1f}, n={cost['repeats']})",
                 goal=f"<= {integrator.STEP_COST_GOAL:g} us",
                 met=cost["median"] <= integrator.STEP_COST_GOAL)]
+    matched = next(r for r in report["accuracy_rows"] if r["step"] == report["matched_step"])
+    kick_window = report["transient_rows"][0]["window"]
     for method, ratio in report["ratios"].items():
-        ivp = [r for r in report["ivp_rows"] if r["method"] == method][-1]
-        fast = next(r for r in report["accuracy_rows"] if r["step"] == report["step"])
-        rows.append(Row(
-            "integrator", f"s per tau on the limit cycle (m = 80), trapezoid h = "
-            f"{report['step']:g}", f"{fast['s_per_time_unit']:.4f}",
-            f"{method} rtol {ratio['rtol']:g}{'' if ratio['matched'] else ' (not matched)'}, "
-            f"sparse jac: {ivp['s_per_time_unit']:.2f}", ratio["cycle_at_step"],
-            f">= {integrator.SPEED_GOAL:g}x", ratio["cycle_at_step"] >= integrator.SPEED_GOAL))
+        baseline = (f"{method} rtol {ratio['rtol']:g}"
+                    f"{'' if ratio['matched'] else ' (not matched)'}, sparse jac")
+        cycle = [r for r in report["ivp_rows"] if r["method"] == method][-1]
+        kick = next(r for r in report["transient_rows"] if r["method"] == method)
+        for regime, trapezoid, ivp, value in (
+                (f"first {kick_window:g} tau after a kick", report["matched_us_per_step_after_kick"]
+                 ["median"] * 1e-6 / report["matched_step"], kick, ratio["after_kick"]),
+                ("on the settled cycle", matched["s_per_time_unit"], cycle, ratio["on_cycle"])):
+            rows.append(Row(
+                "integrator", f"s per tau, {regime} (m = 80), trapezoid h = "
+                f"{report['matched_step']:g} (matched accuracy)", f"{trapezoid:.4f}",
+                f"{baseline}: {ivp['s_per_time_unit']:.3g}", value,
+                f">= {integrator.SPEED_GOAL:g}x",
+                value >= integrator.SPEED_GOAL and ratio["matched"]))
     scaling = report["scaling"]["closed loop"]
     rows.append(Row("integrator", "cost against m = 40..320: log-log slope",
                     f"{scaling['loglog_slope']:.2f}", goal="~1 (linear)",
@@ -83,10 +91,10 @@ def _notes(details: dict) -> list[str]:
     if isinstance(loop, dict) and "profile" in loop:
         notes.append("ROS loop, where a step goes (in-process perf_counter profile, one run): "
                      + ros_loop.limit_summary(loop) + ".")
-        events = loop["ratios"].get(ros_loop.EVENTS_PINGPONG)
-        if events is not None:
+        other = loop["ratios"].get(ros_loop.OTHER_EXECUTOR_PINGPONG)
+        if other is not None:
             notes.append(f"ROS loop, tried: the same ping-pong on {loop['other_executor']} "
-                         f"ran {events['median']:.2f}x the one on {loop['executor']} (the "
+                         f"ran {other['median']:.2f}x the one on {loop['executor']} (the "
                          "executor the nodes use, node_main.run_node); with rclpy the executor,"
                          " not DDS, bounds the transport.")
     return notes

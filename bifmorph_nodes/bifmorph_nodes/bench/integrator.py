@@ -5,15 +5,29 @@ Run ``python -m bifmorph_nodes.bench.integrator [--quick] [--json]``.
 The problem is the m = 80 panel in the continuous closed loop ``f = a w(1/2)``
 with ``a = -480`` (12 past the Hopf point, supercritical: a limit cycle of
 amplitude ~0.054 at x = 1/2, NOTES.md). What matters is that cycle's
-amplitude and frequency, so every solver starts from the same state on the
-settled cycle (just before an upward zero crossing of ``w(1/2)``) and is
-scored on one period against a converged reference (the trapezoid at a tiny
-step, its own error estimated from the step halved). ``solve_ivp`` gets the
-analytic sparse Jacobian (exact but for the dense rank-one stretching term,
-which only slows its Newton iterations) and the loosest ``rtol`` that meets
-the accuracy goal; it is timed on that one-period window only, since it
-needs 3-20 s per time unit. All times are process CPU times (the machine is
-shared and noisy), medians over repeats with the interquartile range.
+amplitude and frequency. Every solver is first scored on one period of the
+settled cycle (all start from the same state just before an upward zero
+crossing of ``w(1/2)``) against a converged reference (the trapezoid at a
+tiny step, its own error estimated from the step halved): this fixes each
+solver's matched-accuracy setting, the largest trapezoid step and the
+loosest ``rtol`` that keep both within 0.1 %. ``solve_ivp`` gets the analytic
+sparse Jacobian (exact but for the dense rank-one stretching term, which only
+slows its Newton iterations; ``jac_sparsity`` with finite differences cost
+the same here).
+
+The speed-up at matched accuracy is then reported in two regimes, because
+the adaptive solvers' cost per time unit depends on them by two orders of
+magnitude while the fixed-step cost does not:
+
+- right after a kick (the first ``KICK_WINDOW`` time units from a first-mode
+  shape, which leaves the stiff finite-difference modes ringing, as every
+  gain switch and every kick of an interrogation does): the regime of the
+  issue's 29 s (BDF) and 108 s (Radau) per time unit;
+- on the settled cycle, where the stiff modes have decayed and Radau's
+  error control lets it take large steps.
+
+All times are process CPU times (the machine is shared and noisy), medians
+over repeats with the interquartile range.
 """
 from __future__ import annotations
 
@@ -47,6 +61,9 @@ ACCURACY_GOAL = 1e-3
 SPEED_GOAL = 300.0
 #: Cost per step asked at m = 80 (issue 3), in microseconds.
 STEP_COST_GOAL = 30.0
+#: Time units after the kick over which the adaptive solvers are timed (the
+#: ringing stiff modes decay over ~1; the quick run times the first 0.1).
+KICK_WINDOW = 2.0
 #: ``rtol`` values tried for each adaptive solver, loosest first (``atol = 1e-3 rtol``).
 IVP_RTOLS = {"BDF": (1e-2, 1e-3, 1e-4), "Radau": (1e-2, 1e-3, 1e-4)}
 
@@ -176,7 +193,7 @@ def run(quick: bool = False) -> dict:
     repeats, steps = (3, 500) if quick else (7, 2000)
     # the window starts just before an upward crossing: 1.2 periods hold a full one
     settle_time, window = (5.0, 0.24) if quick else (30.0, 2.0)
-    transient_window = 0.02 if quick else 0.1
+    transient_window = 0.1 if quick else KICK_WINDOW
     step_rows = []
     for m in SECTIONS:
         plant = PanelModel(PanelParameters(sections=m))
@@ -239,32 +256,39 @@ def run(quick: bool = False) -> dict:
                                "s_per_time_unit": cpu / transient_window})
 
     fast = next(r for r in accuracy_rows if r["step"] == STEP)
-    fast_matched = max((r for r in accuracy_rows if r["meets_accuracy"]),
-                       key=lambda r: r["step"], default=fast)
-    kicked = next(r for r in step_rows if r["mode"] == "closed loop" and r["m"] == 80)
+    matched = max((r for r in accuracy_rows if r["meets_accuracy"]),
+                  key=lambda r: r["step"], default=fast)
+    # the fixed step costs the same after a kick: time it there all the same
+    kicked = _summary(_time_steps(partial(ClosedLoopIntegrator, plant, LAW, matched["step"],
+                                          plant.first_mode_state(KICK)),
+                                  steps, repeats, held=False))
+    kicked_per_time_unit = kicked["median"] * 1e-6 / matched["step"]
     ratios = {}
     for method in IVP_RTOLS:
         cycle = [r for r in ivp_rows if r["method"] == method][-1]
         transient = next(r for r in transient_rows if r["method"] == method)
         ratios[method] = {
             "rtol": cycle["rtol"], "matched": cycle["meets_accuracy"],
-            "matched_step": fast_matched["step"],
-            "cycle_matched": cycle["s_per_time_unit"] / fast_matched["s_per_time_unit"],
-            "cycle_at_step": cycle["s_per_time_unit"] / fast["s_per_time_unit"],
-            "after_kick_at_step": transient["s_per_time_unit"] / kicked["s_per_time_unit"]}
+            "matched_step": matched["step"],
+            "on_cycle": cycle["s_per_time_unit"] / matched["s_per_time_unit"],
+            "after_kick": transient["s_per_time_unit"] / kicked_per_time_unit,
+            "on_cycle_at_node_step": cycle["s_per_time_unit"] / fast["s_per_time_unit"]}
     held80 = next(r for r in step_rows if r["mode"] == "held force" and r["m"] == 80)
+    closed80 = next(r for r in step_rows if r["mode"] == "closed loop" and r["m"] == 80)
     goals = {
-        "speed_300x_on_cycle": all(r["cycle_at_step"] >= SPEED_GOAL for r in ratios.values()),
-        "speed_300x_after_kick": all(r["after_kick_at_step"] >= SPEED_GOAL
+        "speed_300x_after_kick": all(r["after_kick"] >= SPEED_GOAL and r["matched"]
                                      for r in ratios.values()),
+        "speed_300x_on_cycle": all(r["on_cycle"] >= SPEED_GOAL and r["matched"]
+                                   for r in ratios.values()),
         "step_cost_30us_m80_held": held80["us_per_step"]["median"] <= STEP_COST_GOAL,
-        "step_cost_30us_m80_closed_loop": kicked["us_per_step"]["median"] <= STEP_COST_GOAL,
-        "accuracy_0.1%_at_step": fast["meets_accuracy"],
+        "step_cost_30us_m80_closed_loop": closed80["us_per_step"]["median"] <= STEP_COST_GOAL,
+        "accuracy_0.1%_at_node_step": fast["meets_accuracy"],
     }
     return {"quick": quick, "law": {"a": LAW.a, "b": LAW.b}, "step": STEP,
             "step_rows": step_rows, "scaling": scaling, "reference": reference,
             "accuracy_rows": accuracy_rows, "ivp_rows": ivp_rows,
-            "transient_rows": transient_rows, "ratios": ratios, "goals": goals}
+            "transient_rows": transient_rows, "matched_step": matched["step"],
+            "matched_us_per_step_after_kick": kicked, "ratios": ratios, "goals": goals}
 
 
 def format_table(report: dict) -> str:
@@ -293,17 +317,17 @@ def format_table(report: dict) -> str:
         name = f"{r['method']} rtol={r['rtol']:g}"
         lines.append(f"{name:<22} {r['amplitude_error']:>9.1e} {r['frequency_error']:>9.1e} "
                      f"{r['s_per_time_unit']:>9.3f}")
-    lines.append("right after the kick (first "
-                 f"{report['transient_rows'][0]['window']:g} tau):")
+    lines.append("right after a kick (first "
+                 f"{report['transient_rows'][0]['window']:g} tau from a first-mode shape):")
     for r in report["transient_rows"]:
         lines.append(f"{r['method'] + ' rtol=' + format(r['rtol'], 'g'):<22} {'':>9} {'':>9} "
                      f"{r['s_per_time_unit']:>9.3f}  ({r['steps']} steps)")
     lines.append("")
     for method, r in report["ratios"].items():
         lines.append(f"{method} rtol {r['rtol']:g}{'' if r['matched'] else ' (NOT matched)'} / "
-                     f"trapezoid: on the cycle {r['cycle_at_step']:.0f}x at h={report['step']:g}"
-                     f" ({r['cycle_matched']:.0f}x at matched accuracy, h={r['matched_step']:g});"
-                     f" after a kick {r['after_kick_at_step']:.0f}x")
+                     f"trapezoid h={r['matched_step']:g} (matched accuracy): after a kick "
+                     f"{r['after_kick']:.0f}x, on the settled cycle {r['on_cycle']:.0f}x "
+                     f"(at the node's h={report['step']:g}: {r['on_cycle_at_node_step']:.0f}x)")
     lines.append("goals: " + ", ".join(f"{k} {'met' if v else 'NOT met'}"
                                        for k, v in report["goals"].items()))
     return "\n".join(lines)

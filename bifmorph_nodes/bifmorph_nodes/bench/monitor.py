@@ -52,7 +52,7 @@ def measure(log_dir: Path, warmup: float, duration: float, *, monitor: bool) -> 
 
 def run(quick: bool = False, log_dir=None) -> dict:
     """Interleaved rounds of the loop without and with the monitor."""
-    rounds, warmup, duration = (2, 1.0, 3.0) if quick else (3, 2.0, 6.0)
+    rounds, warmup, duration = (2, 1.0, 3.0) if quick else (5, 2.0, 6.0)
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix="bifmorph-bench-monitor-"))
     without, with_monitor = [], []
     for _ in range(rounds):

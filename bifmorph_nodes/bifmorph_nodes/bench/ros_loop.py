@@ -14,16 +14,20 @@ Every measurement starts its own processes on a private ROS domain
 - ``pingpong``: :mod:`.pingpong`, the same messages, topics, QoS and executor
   pattern with nothing else: the transport's own rate;
 - tried (full run): ``loop, side streams off``, the loop with ``plant/shape``
-  and ``/clock`` decimated away (what the plant's monitoring streams cost), and
-  ``pingpong, EventsExecutor``, the ping-pong on rclpy's C++ events executor
-  (what a faster executor would give the transport).
+  and ``/clock`` decimated away (what the plant's monitoring streams cost);
+  ``loop, busy-polling plant``, the plant node spun with ``spin_once(0)``
+  so its core never idles (what a sleeping process costs the plant's
+  compute); and ``pingpong, other executor``, the ping-pong on the executor
+  the nodes do not use.
 
 They are interleaved (A B A B ...) so load drift on the shared cores hits
 both alike; the ratio is taken within each round and reported as median and
 range. A separate, shorter run (``profile``) times the plant's and the
 controller's callbacks in-process with ``time.perf_counter`` (the node
 classes are wrapped in the profiling process only) to say where the time of
-a step goes.
+a step goes, and :func:`plant_step_warmth` times the plant's step outside
+ROS, back to back and after a sleep as long as a round trip: in the loop
+each process sleeps while the other works, and its next step runs cold.
 """
 from __future__ import annotations
 
@@ -54,8 +58,8 @@ RATIO_GOAL = 0.8
 NO_SIDE_STREAMS = {"shape_period": 1000.0, "clock_decimation": 10000}
 #: Names of the full run's extra variants.
 SIDE_STREAMS_OFF = "loop, side streams off"
+BUSY_PLANT = "loop, busy-polling plant"
 OTHER_EXECUTOR_PINGPONG = "pingpong, other executor"
-EVENTS_PINGPONG = OTHER_EXECUTOR_PINGPONG  # the name __main__ reads
 
 
 def node_executor() -> str:
@@ -63,12 +67,11 @@ def node_executor() -> str:
 
     The ping-pong baseline uses the same one, so the ratio compares like with like.
     """
-    from .. import node_main
+    from ..node_main import EXECUTOR_ENV
 
-    variable = getattr(node_main, "EXECUTOR_ENV", None)
-    if variable is None:  # a node_main without the choice: SingleThreadedExecutor
-        return "single"
-    return "single" if os.environ.get(variable, "") == "single" else "events"
+    return "single" if os.environ.get(EXECUTOR_ENV, "") == "single" else "events"
+
+
 #: Prefix of the one result line a profiling process prints.
 RESULT_MARKER = "BENCH_RESULT "
 #: Seconds to wait for a result line or the first status message.
@@ -96,13 +99,20 @@ def python_module(module: str, *args: str, **kwargs) -> NodeProcess:
 
 
 def loop_processes(domain_id: int, log_dir: Path, *, plant_params: dict | None = None,
-                   profile: tuple[float, float] | None = None) -> list[NodeProcess]:
+                   profile: tuple[float, float] | None = None,
+                   busy_plant: bool = False) -> list[NodeProcess]:
     """Controller and plant processes of the benchmark loop (not started).
 
-    With ``profile = (warmup, duration)`` they run this module's timed nodes.
+    With ``profile = (warmup, duration)`` they run this module's timed nodes;
+    with ``busy_plant`` the plant is this module's busy-polling one.
     """
     controller = {"a": LOOP_GAIN}
     plant = {"sensor_noise": LOOP_NOISE, **(plant_params or {})}
+    if busy_plant:
+        return [NodeProcess("controller", params=controller, domain_id=domain_id,
+                            log_path=log_dir / "controller.log"),
+                python_module(f"{__package__}.ros_loop", "busy-plant", params=plant,
+                              domain_id=domain_id, log_path=log_dir / "busy-plant.log")]
     if profile is not None:
         timing = ["--warmup", str(profile[0]), "--duration", str(profile[1])]
         return [python_module(f"{__package__}.ros_loop", f"profile-{role}", *timing, params=params,
@@ -234,10 +244,11 @@ def retried(measurement):
 
 @retried
 def measure_loop(log_dir: Path, warmup: float, duration: float,
-                 plant_params: dict | None = None) -> dict:
+                 plant_params: dict | None = None, busy_plant: bool = False) -> dict:
     """Steps per second of plant + controller in lockstep (own processes and domain)."""
     with private_domain() as domain_id, StatusProbe(domain_id) as probe:
-        processes = loop_processes(domain_id, log_dir, plant_params=plant_params)
+        processes = loop_processes(domain_id, log_dir, plant_params=plant_params,
+                                   busy_plant=busy_plant)
         try:
             start_loop(processes)
             rate = probe.rate(warmup, duration)
@@ -358,6 +369,55 @@ def _profile_node(role: str, warmup: float, duration: float, ros_args: list[str]
         rclpy.try_shutdown()
 
 
+def _busy_plant(ros_args: list[str]) -> int:
+    """The plant node spun with ``spin_once(0)``: its core never idles between samples."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from ..plant_node import PlantNode
+    from .pingpong import make_executor
+
+    rclpy.init(args=["prog", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    node = PlantNode()
+    executor = make_executor(node_executor())
+    executor.add_node(node)
+    try:
+        while True:
+            executor.spin_once(timeout_sec=0.0)
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def plant_step_warmth(steps: int = 2000, pause: float = 250e-6) -> dict:
+    """CPU microseconds of one plant sample (read + held-force step, m = 80) outside ROS.
+
+    ``hot``: back to back; ``after_sleep``: each after sleeping ``pause``
+    (about one round trip of the loop), as the plant node does while the
+    controller works. Thread CPU time, so the sleep itself is not counted.
+    """
+    from ..core.panel import PanelModel
+    from ..core.sampled_plant import SampledPlant
+
+    panel = PanelModel()
+    plant = SampledPlant(panel, 0.0005, sensor_noise=LOOP_NOISE, seed=1)
+    plant.reset(panel.first_mode_state(0.01))
+    costs = {}
+    for name, sleep in (("hot", 0.0), ("after_sleep", pause)):
+        total = 0.0
+        for _ in range(steps):
+            if sleep:
+                time.sleep(sleep)
+            start = time.thread_time()
+            y1, _ = plant.read()
+            plant.advance(LOOP_GAIN * y1)
+            total += time.thread_time() - start
+        costs[name] = total / steps * 1e6
+    return {**costs, "pause_us": pause * 1e6}
+
+
 @retried
 def profile_loop(log_dir: Path, warmup: float, duration: float) -> dict:
     """Where a step's wall time goes: both nodes' callbacks timed in their own processes."""
@@ -411,6 +471,7 @@ def run(quick: bool = False, log_dir: str | os.PathLike | None = None) -> dict:
     if not quick:  # what was tried: fewer plant streams, the other executor
         variants[SIDE_STREAMS_OFF] = lambda d: measure_loop(d, warmup, duration,
                                                             plant_params=NO_SIDE_STREAMS)
+        variants[BUSY_PLANT] = lambda d: measure_loop(d, warmup, duration, busy_plant=True)
         variants[OTHER_EXECUTOR_PINGPONG] = lambda d: measure_pingpong(d, warmup, duration,
                                                                        other)
     with contextlib.ExitStack() as stack:
@@ -423,6 +484,7 @@ def run(quick: bool = False, log_dir: str | os.PathLike | None = None) -> dict:
             for variant, measure in variants.items():
                 measurements[variant].append(measure(log_dir))
         profile = profile_loop(log_dir, warmup, duration)
+    warmth = plant_step_warmth(steps=500 if quick else 2000)
     rates = {v: summarize(r["steps_per_second"] for r in rs) for v, rs in measurements.items()}
     ratios = {v: summarize(a["steps_per_second"] / b["steps_per_second"]
                            for a, b in zip(measurements[v], measurements["pingpong"],
@@ -432,13 +494,14 @@ def run(quick: bool = False, log_dir: str | os.PathLike | None = None) -> dict:
     return {"quick": quick, "rounds": rounds, "warmup_s": warmup, "window_s": duration,
             "executor": executor, "other_executor": other,
             "gain_a": LOOP_GAIN, "sensor_noise": LOOP_NOISE, "rates": rates, "ratios": ratios,
-            "loop_tau_per_second": loop_tau, "profile": profile, "measurements": measurements,
+            "loop_tau_per_second": loop_tau, "profile": profile, "plant_step_warmth": warmth,
+            "measurements": measurements,
             "goal_met": ratios["loop"]["median"] >= RATIO_GOAL}
 
 
 def limit_summary(report: dict) -> str:
     """One sentence on where the loop's time goes, from the profile and the ping-pong."""
-    profile = report["profile"]
+    profile, warmth = report["profile"], report["plant_step_warmth"]
     parts = profile["us_per_step"]
     pingpong_us = 1e6 / report["rates"]["pingpong"]["median"]
     return (f"per step ({profile['period_us']:.0f} us while profiled): integrator "
@@ -449,7 +512,10 @@ def limit_summary(report: dict) -> str:
             f"{parts['controller callback']:.0f} us (law {parts['controller control law']:.0f}"
             f" us, publish {parts['controller publish command']:.0f} us); outside the callbacks "
             f"(executor + DDS) {profile['outside_callbacks_us']:.0f} us; a bare ping-pong round "
-            f"trip {pingpong_us:.0f} us")
+            f"trip {pingpong_us:.0f} us. Outside ROS the plant's sample costs "
+            f"{warmth['hot']:.0f} us CPU back to back but {warmth['after_sleep']:.0f} us after "
+            f"a {warmth['pause_us']:.0f} us sleep: in the loop each process sleeps while the "
+            "other works, so its compute runs cold")
 
 
 def table_rows(report: dict) -> list[Row]:
@@ -465,6 +531,10 @@ def table_rows(report: dict) -> list[Row]:
         rows.append(Row("ROS loop", "tried: same, plant/shape and /clock off, steps/s",
                         format_spread(rates[SIDE_STREAMS_OFF], ".0f"), pingpong,
                         ratios[SIDE_STREAMS_OFF]["median"]))
+    if BUSY_PLANT in rates:
+        rows.append(Row("ROS loop", "tried: same, busy-polling plant (a core never idle), "
+                        "steps/s", format_spread(rates[BUSY_PLANT], ".0f"), pingpong,
+                        ratios[BUSY_PLANT]["median"]))
     if OTHER_EXECUTOR_PINGPONG in rates:
         rows.append(Row("ROS loop", f"tried: ping-pong on {names[report['other_executor']]}, "
                         "round trips/s", format_spread(rates[OTHER_EXECUTOR_PINGPONG], ".0f"),
@@ -489,7 +559,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bifmorph_nodes.bench.ros_loop",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("mode", nargs="?", default="bench",
-                        choices=("bench", "profile-plant", "profile-controller"))
+                        choices=("bench", "profile-plant", "profile-controller", "busy-plant"))
     parser.add_argument("--quick", action="store_true", help="two short rounds (~30 s)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     parser.add_argument("--warmup", type=float, default=1.0, help="profile: seconds not timed")
@@ -498,6 +568,8 @@ def main(argv=None) -> int:
     split = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
     args = parser.parse_args(argv[:split])
     ros_args = argv[split:]
+    if args.mode == "busy-plant":
+        return _busy_plant(ros_args)
     if args.mode != "bench":
         return _profile_node(args.mode.removeprefix("profile-"), args.warmup, args.duration,
                              ros_args)

@@ -84,6 +84,7 @@ _daxpy = blas.daxpy
 _dcopy = blas.dcopy
 _dscal = blas.dscal
 _ddot = blas.ddot
+_idamax = blas.idamax  # 0-based index of the largest |x_i| (NaN skipped)
 
 
 def discrete_linear_map(plant: SecondOrderPlant, step: float,
@@ -289,6 +290,14 @@ class _TrapezoidalIntegrator:
         self._w[:] = state[:n]
         self._v[:] = state[n:]
         self.status, self.message = "running", None
+
+    def peak_displacement(self) -> float:
+        """``max |w_i|`` at the current state, without copying it.
+
+        A non-finite state is not seen here: a step that makes one fails instead.
+        """
+        w = self._w
+        return abs(float(w[_idamax(w)]))
 
     def outputs(self) -> np.ndarray:
         """The sensor outputs ``y = C_w w + C_v w'`` at the current state."""

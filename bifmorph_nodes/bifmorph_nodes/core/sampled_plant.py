@@ -8,8 +8,6 @@ this class, so they simulate exactly the same thing.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .integrator import HeldForceIntegrator
@@ -94,9 +92,9 @@ class SampledPlant:
         integrator.set_force(force)  # rejects a non-finite force
         failure = integrator.advance(self.substeps)
         self.step += 1
-        peak = float(np.max(np.abs(self.displacement)))
-        if failure is not None or not math.isfinite(peak):
+        if failure is not None:  # a state that stopped being finite fails the step
             raise FloatingPointError(
-                f"the simulated state diverged at t = {self.time:g}: {failure or 'not finite'}")
+                f"the simulated state diverged at t = {self.time:g}: {failure}")
+        peak = integrator.peak_displacement()
         if peak > self.max_abs_displacement:
             self.max_abs_displacement = peak
