@@ -312,11 +312,27 @@ class _Timer:
                 "us_per_call": self.seconds / self.calls * 1e6 if self.calls else None}
 
 
-def _profile_node(role: str, warmup: float, duration: float, ros_args: list[str]) -> int:
-    """Run the plant or controller node with timed callbacks; print one result line."""
+@contextlib.contextmanager
+def _spun_node(node_class, ros_args: list[str]):
+    """``(node, executor)``: rclpy initialised, ``node_class()`` on the nodes' executor."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
+    from .pingpong import make_executor
+
+    rclpy.init(args=["prog", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    node = node_class()
+    try:
+        executor = make_executor(node_executor())  # the executor the nodes spin on
+        executor.add_node(node)
+        yield node, executor
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _profile_node(role: str, warmup: float, duration: float, ros_args: list[str]) -> int:
+    """Run the plant or controller node with timed callbacks; print one result line."""
     timers = {}
 
     def timer(name):
@@ -328,67 +344,49 @@ def _profile_node(role: str, warmup: float, duration: float, ros_args: list[str]
     else:
         from ..controller_node import ControllerNode as node_class
         node_class._on_sample = timer("callback").wrap(node_class._on_sample)
-    rclpy.init(args=["prog", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    node = node_class()
-    if role == "plant":
-        node._plant.advance = timer("integrator").wrap(node._plant.advance)
-        node._publish_sample = timer("publish (all streams)").wrap(node._publish_sample)
-        node._sample_pub.publish = timer("publish sample").wrap(node._sample_pub.publish)
-    else:
-        node._controller.answer = timer("control law").wrap(node._controller.answer)
-        node._publisher.publish = timer("publish command").wrap(node._publisher.publish)
-    from .pingpong import make_executor
-
-    executor = make_executor(node_executor())  # the executor the nodes spin on
-    executor.add_node(node)
-    callback = timers["callback"]
     try:
-        while callback.seen == 0:  # the loop has not started yet
-            executor.spin_once(timeout_sec=0.05)
-        end_warmup = time.monotonic() + warmup
-        while time.monotonic() < end_warmup:
-            executor.spin_once(timeout_sec=0.05)
-        for t in timers.values():
-            t.seconds, t.calls, t.enabled = 0.0, 0, True
-        start = time.perf_counter()
-        cpu = time.process_time()
-        while time.perf_counter() - start < duration:
-            executor.spin_once(timeout_sec=0.05)
-        wall = time.perf_counter() - start
-        result = {"role": role, "seconds": wall, "cpu_seconds": time.process_time() - cpu,
-                  "timers": {name: t.report() for name, t in timers.items()}}
-        for t in timers.values():
-            t.enabled = False
-        print(RESULT_MARKER + json.dumps(result), flush=True)
-        while True:  # keep answering until stopped, so the other side finishes its window
-            executor.spin_once(timeout_sec=0.1)
+        with _spun_node(node_class, ros_args) as (node, executor):
+            if role == "plant":
+                node._plant.advance = timer("integrator").wrap(node._plant.advance)
+                node._publish_sample = timer("publish (all streams)").wrap(node._publish_sample)
+                node._sample_pub.publish = timer("publish sample").wrap(node._sample_pub.publish)
+            else:
+                node._controller.answer = timer("control law").wrap(node._controller.answer)
+                node._publisher.publish = timer("publish command").wrap(node._publisher.publish)
+            callback = timers["callback"]
+            while callback.seen == 0:  # the loop has not started yet
+                executor.spin_once(timeout_sec=0.05)
+            end_warmup = time.monotonic() + warmup
+            while time.monotonic() < end_warmup:
+                executor.spin_once(timeout_sec=0.05)
+            for t in timers.values():
+                t.seconds, t.calls, t.enabled = 0.0, 0, True
+            start = time.perf_counter()
+            cpu = time.process_time()
+            while time.perf_counter() - start < duration:
+                executor.spin_once(timeout_sec=0.05)
+            wall = time.perf_counter() - start
+            result = {"role": role, "seconds": wall, "cpu_seconds": time.process_time() - cpu,
+                      "timers": {name: t.report() for name, t in timers.items()}}
+            for t in timers.values():
+                t.enabled = False
+            print(RESULT_MARKER + json.dumps(result), flush=True)
+            while True:  # keep answering until stopped, so the other side finishes its window
+                executor.spin_once(timeout_sec=0.1)
     except KeyboardInterrupt:
         return 0
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
 
 
 def _busy_plant(ros_args: list[str]) -> int:
     """The plant node spun with ``spin_once(0)``: its core never idles between samples."""
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
     from ..plant_node import PlantNode
-    from .pingpong import make_executor
 
-    rclpy.init(args=["prog", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    node = PlantNode()
-    executor = make_executor(node_executor())
-    executor.add_node(node)
     try:
-        while True:
-            executor.spin_once(timeout_sec=0.0)
+        with _spun_node(PlantNode, ros_args) as (_, executor):
+            while True:
+                executor.spin_once(timeout_sec=0.0)
     except KeyboardInterrupt:
         return 0
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
 
 
 def plant_step_warmth(steps: int = 2000, pause: float = 250e-6) -> dict:
