@@ -297,10 +297,10 @@ def soak(minutes: float, sample_period: float, log_dir: Path, progress=print) ->
         "steps": (steps[-1] - steps[0]) if steps else 0,
         "rss_mb": samples, "memory": {n: t.__dict__ for n, t in memory.items()},
         "rate_bins": bins, "rate": rate_trend.__dict__,
-        # the machine's own drift: a rate trend that follows the load is not the nodes'
+        # shown beside the rest, for the reader; the attribution uses the CPU series
         "load": Trend.fit(minutes_axis, np.array([s["load"] for s in kept])).__dict__,
-        "cpu_per_step_us": {n: cpu[n].tolist() for n in SOAK_NODES},
-        "others_cpu_cores": cpu["others"].tolist(),
+        # per sample interval: each node's CPU us per step, the others' CPU in cores
+        "cpu_series": {name: values.tolist() for name, values in cpu.items()},
         "cpu": {n: t.__dict__ for n, t in cpu_trends.items()},
         "growth": any(t.significant and t.change > 0 for t in memory.values()),
         "drift": rate_trend.significant, "drift_owner": drift_owner(rate_trend, cpu_trends),
@@ -334,8 +334,7 @@ def format_report(report: dict, machine: dict) -> str:
                      f"{rate['change']:+.1f} | {rate['residual_std']:.1f} | "
                      f"{'DRIFTS' if rate['significant'] else 'no drift beyond noise'} |")
     for name in (*SOAK_NODES, "others"):
-        trend, values = report["cpu"][name], (report["cpu_per_step_us"].get(name)
-                                               or report["others_cpu_cores"])
+        trend, values = report["cpu"][name], report["cpu_series"][name]
         label = (f"{name} CPU us per step" if name != "others" else
                  "other processes' CPU (cores)")
         rises = trend["significant"] and trend["change"] > 0

@@ -19,9 +19,7 @@ import pytest
 
 from bifmorph_msgs.msg import PlantStatus
 from bifmorph_nodes.bag.reader import open_bag
-from bifmorph_nodes.core.boundary import hopf_point
-from bifmorph_nodes.core.panel import PanelModel, PanelParameters, section_damage
-from bifmorph_nodes.core.stability import SampledLoop
+from bifmorph_nodes.cli.demo import predicted_points
 from bifmorph_nodes.session import run_interrogation
 
 PERIOD = 0.001
@@ -78,10 +76,7 @@ def interrogations(tmp_path_factory, ros_domain_pool):
 
 
 def _predicted(truth, b):
-    damage = () if truth is None else (section_damage(*truth),)
-    # the loop the simulated plant runs: its trapezoidal step per sample
-    loop = SampledLoop(PERIOD, hold="integrator")
-    return hopf_point(PanelModel(PanelParameters(damage=damage)), b, loop).a
+    return predicted_points(truth, [b], PERIOD)[0]
 
 
 def _model_based(result):

@@ -10,9 +10,7 @@ import time
 
 from bifmorph_msgs.msg import BoundaryPoint, DamageEstimate, PlantStatus
 from bifmorph_nodes import topics
-from bifmorph_nodes.core.boundary import hopf_point
-from bifmorph_nodes.core.panel import PanelModel
-from bifmorph_nodes.core.stability import SampledLoop
+from bifmorph_nodes.cli.demo import predicted_points
 from bifmorph_nodes.detector_node import ESTIMATE_QOS
 
 H = 0.001
@@ -60,7 +58,7 @@ def test_killed_controller_makes_the_plant_safe_and_a_restart_resumes(node_proce
                             timeout=20.0), scheduler.log()
     # the restarted b ends in its boundary point, where the same sampled loop predicts it
     assert probe.spin_until(lambda: points, timeout=120.0), scheduler.log()[-3000:]
-    predicted = hopf_point(PanelModel(), 0.0, SampledLoop(H, hold="integrator")).a
+    predicted = predicted_points(None, [0.0], H)[0]
     assert points[0].b == 0.0 and points[0].confirmed
     assert abs(points[0].a - predicted) / abs(predicted) < 0.005, (points[0].a, predicted)
     assert plant.interrupt() == 0 and scheduler.interrupt() == 0

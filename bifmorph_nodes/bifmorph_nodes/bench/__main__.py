@@ -40,8 +40,8 @@ def integrator_rows(report: dict) -> list[Row]:
         cycle = [r for r in report["ivp_rows"] if r["method"] == method][-1]
         kick = next(r for r in report["transient_rows"] if r["method"] == method)
         for regime, trapezoid, ivp, value in (
-                (f"first {kick_window:g} tau after a kick", report["matched_us_per_step_after_kick"]
-                 ["median"] * 1e-6 / report["matched_step"], kick, ratio["after_kick"]),
+                (f"first {kick_window:g} tau after a kick",
+                 report["matched_after_kick"]["s_per_time_unit"], kick, ratio["after_kick"]),
                 ("on the settled cycle", matched["s_per_time_unit"], cycle, ratio["on_cycle"])):
             rows.append(Row(
                 "integrator", f"s per tau, {regime} (m = 80), trapezoid h = "

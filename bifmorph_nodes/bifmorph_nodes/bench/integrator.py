@@ -258,11 +258,12 @@ def run(quick: bool = False) -> dict:
     fast = next(r for r in accuracy_rows if r["step"] == STEP)
     matched = max((r for r in accuracy_rows if r["meets_accuracy"]),
                   key=lambda r: r["step"], default=fast)
-    # the fixed step costs the same after a kick: time it there all the same
+    # the fixed step costs about the same from a kick: timed there all the same
     kicked = _summary(_time_steps(partial(ClosedLoopIntegrator, plant, LAW, matched["step"],
                                           plant.first_mode_state(KICK)),
                                   steps, repeats, held=False))
-    kicked_per_time_unit = kicked["median"] * 1e-6 / matched["step"]
+    after_kick = {"us_per_step": kicked,
+                  "s_per_time_unit": kicked["median"] * 1e-6 / matched["step"]}
     ratios = {}
     for method in IVP_RTOLS:
         cycle = [r for r in ivp_rows if r["method"] == method][-1]
@@ -271,7 +272,7 @@ def run(quick: bool = False) -> dict:
             "rtol": cycle["rtol"], "matched": cycle["meets_accuracy"],
             "matched_step": matched["step"],
             "on_cycle": cycle["s_per_time_unit"] / matched["s_per_time_unit"],
-            "after_kick": transient["s_per_time_unit"] / kicked_per_time_unit,
+            "after_kick": transient["s_per_time_unit"] / after_kick["s_per_time_unit"],
             "on_cycle_at_node_step": cycle["s_per_time_unit"] / fast["s_per_time_unit"]}
     held80 = next(r for r in step_rows if r["mode"] == "held force" and r["m"] == 80)
     closed80 = next(r for r in step_rows if r["mode"] == "closed loop" and r["m"] == 80)
@@ -288,7 +289,7 @@ def run(quick: bool = False) -> dict:
             "step_rows": step_rows, "scaling": scaling, "reference": reference,
             "accuracy_rows": accuracy_rows, "ivp_rows": ivp_rows,
             "transient_rows": transient_rows, "matched_step": matched["step"],
-            "matched_us_per_step_after_kick": kicked, "ratios": ratios, "goals": goals}
+            "matched_after_kick": after_kick, "ratios": ratios, "goals": goals}
 
 
 def format_table(report: dict) -> str:

@@ -466,7 +466,7 @@ def run(quick: bool = False, log_dir: str | os.PathLike | None = None) -> dict:
     other = "single" if executor == "events" else "events"
     variants = {"loop": lambda d: measure_loop(d, warmup, duration),
                 "pingpong": lambda d: measure_pingpong(d, warmup, duration, executor)}
-    if not quick:  # what was tried: fewer plant streams, the other executor
+    if not quick:  # what was tried: fewer plant streams, a busy plant, the other executor
         variants[SIDE_STREAMS_OFF] = lambda d: measure_loop(d, warmup, duration,
                                                             plant_params=NO_SIDE_STREAMS)
         variants[BUSY_PLANT] = lambda d: measure_loop(d, warmup, duration, busy_plant=True)

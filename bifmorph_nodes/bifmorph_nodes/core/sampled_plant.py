@@ -52,7 +52,7 @@ class SampledPlant:
         state = self.plant.zero_state() if state is None else state
         self._integrator.reset(state)  # validates shape and finiteness
         self.step = 0
-        self.max_abs_displacement = float(np.max(np.abs(self.displacement), initial=0.0))
+        self.max_abs_displacement = self._integrator.peak_displacement()
 
     @property
     def state(self) -> np.ndarray:
