@@ -22,7 +22,11 @@ from bifmorph_nodes.core.validation import ParameterError
 
 
 class Oscillator(SecondOrderPlant):
-    """``x'' = -k x - c x' - eps x^3 + f`` with outputs ``(x, x)``; generic ``N`` path."""
+    """``x'' = -k x - c x' - eps x^3 + f`` with outputs ``(x, x)``.
+
+    The cubic spring is the stretching form ``k (w^T Q w) T w`` with ``k = -eps``,
+    ``Q = T = [[1]]``: the one nonlinear term the integrator takes.
+    """
 
     dof = 1
 
@@ -40,6 +44,19 @@ class Oscillator(SecondOrderPlant):
 
     def nonlinear_jacobian(self, w):
         return sp.csr_matrix([[-3.0 * self.eps * w[0] ** 2]]), np.zeros((1, 0)), np.zeros((1, 0))
+
+    def stretching_form(self):
+        return -self.eps, sp.csr_matrix([[1.0]]), sp.csr_matrix([[1.0]])
+
+
+class QuarticSpring(Oscillator):
+    """A nonlinear plant whose ``N`` has no stretching form."""
+
+    def nonlinear_acceleration(self, w):
+        return -self.eps * w ** 4
+
+    def stretching_form(self):
+        return None
 
 
 class LinearPart(SecondOrderPlant):
@@ -186,7 +203,7 @@ def test_nonlinear_panel_matches_radau():
     assert np.linalg.norm(extrapolated - exact_end) < 1e-6 * np.linalg.norm(exact_end)
 
 
-def test_generic_nonlinear_path_matches_radau():
+def test_cubic_spring_as_a_stretching_form_matches_radau():
     plant, h, t_end = Oscillator(eps=5.0), 1e-3, 2.0
     law = FeedbackLaw(a=1.0, b=0.5, force_limit=0.8)  # saturates at the start
     ref = solve_ivp(lambda t, x: plant.rhs(x, law.force(*plant.outputs(x))[0]), (0, t_end),
@@ -298,6 +315,8 @@ def test_bad_arguments_elsewhere(panel80):
         ClosedLoopIntegrator(panel80, -468.0, 0.001)
     with pytest.raises(ParameterError, match="substeps must be an integer >= 1"):
         discrete_linear_map(panel80, 0.001, 0)
+    with pytest.raises(ParameterError, match="QuarticSpring is nonlinear without a stretching"):
+        HeldForceIntegrator(QuarticSpring(eps=1.0), 0.001)
     with pytest.raises(ParameterError, match="steps must be an integer >= 0"):
         HeldForceIntegrator(panel80, 0.001).advance(-1)
     with pytest.raises(ParameterError, match="force must be a real number"):

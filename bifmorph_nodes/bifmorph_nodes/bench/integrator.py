@@ -50,7 +50,7 @@ SECTIONS = (40, 80, 160, 320)
 STEP = 0.0005
 #: Steps at which the accuracy of the fast integrator is shown (the largest one
 #: meeting :data:`ACCURACY_GOAL` is its matched-accuracy setting).
-ACCURACY_STEPS = (0.0005, 0.001, 0.002, 0.004)
+ACCURACY_STEPS = (0.0005, 0.001, 0.002, 0.003, 0.004)
 #: The benchmark loop: supercritical linear feedback with a clear limit cycle (NOTES.md).
 LAW = FeedbackLaw(a=-480.0)
 #: Amplitude of the first-mode kick the settling run starts from (near the cycle).

@@ -8,8 +8,8 @@ solves for the new velocity ``v1`` alone::
     M    = I - h/2 G - (h/2)^2 L
 
 ``M`` is banded like ``L`` and ``G`` (bandwidth 2 for the panel), so a step
-costs one banded LAPACK solve (``dgbtrs``) per Newton iteration on a matrix
-factorized once (``dgbtrf``). Why the trapezoid: it maps the imaginary axis
+costs one banded forward and back substitution per Newton iteration on a
+matrix factorized once (LAPACK ``dgbtrf``). Why the trapezoid: it maps the imaginary axis
 onto the unit circle, so the continuous closed loop keeps its Hopf point
 exactly, and a trapezoidal step per sample reproduces the exact zero-order
 hold sampled-loop boundary to 0.004 % at h = 0.0005 (-466.07 vs -466.09,
@@ -35,12 +35,14 @@ and ``C``: by Sherman-Morrison it reduces to a scalar Newton iteration on
 update for a linear law), with the saturated derivative 0 where the force is
 clipped.
 
-Speed (m = 80, CPU time on the shared, noisy 2-core machine): 18-30 us per
-step in either mode (~19 us when quiet), 12-20 us of it fixed Python and
-LAPACK call overhead; the panel's hot loop allocates nothing and calls
-BLAS/LAPACK with positional arguments (keyword parsing costs more than a
-level-1 operation on 80 numbers).
-``bench/integrator.py`` measures it against scipy's BDF and Radau.
+The steps run in one compiled kernel (numba, cached on disk after the first
+compilation): a Python step calling BLAS/LAPACK level-1 and band routines
+cost 18 us at m = 80, 11 us of it call overhead on 80 numbers; the kernel
+takes 4.5 us (2.4, 9, 18 us at m = 40, 160, 320: linear in m), plus ~2 us
+per ``advance`` call. ``bench/integrator.py`` measures it against scipy's
+BDF and Radau. The kernel allocates nothing; a failed step leaves the state
+at the step's start, so the Python side can refresh the iteration matrix and
+retry it.
 
 Two thin classes share the machinery: :class:`HeldForceIntegrator` (the force
 held over the step, what the ROS plant node runs: ``set_force`` then
@@ -54,6 +56,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import blas, lapack
@@ -78,12 +81,6 @@ NEWTON_TOL = 1e-8
 #: rest converges instead of chasing round-off.
 NEWTON_ATOL = 1e-14
 
-_dgbmv = blas.dgbmv
-_dgbtrs = lapack.dgbtrs
-_daxpy = blas.daxpy
-_dcopy = blas.dcopy
-_dscal = blas.dscal
-_ddot = blas.ddot
 _idamax = blas.idamax  # 0-based index of the largest |x_i| (NaN skipped)
 
 
@@ -185,43 +182,53 @@ class _TrapezoidalIntegrator:
         self.t_bound = t_bound
         self.direction = 1
         self.n = 2 * plant.dof
-        self._newton_tol2 = require_positive("newton_tol", newton_tol) ** 2
-        self._newton_maxiter = NEWTON_MAXITER
+        newton_tol = require_positive("newton_tol", newton_tol)
         n = plant.dof
         self._law = law
-        self._linear_law = law is not None and law.is_linear
         self._half = 0.5 * h
 
         self._stiffness = sp.csr_matrix(plant.stiffness_operator, dtype=float)
-        damping = sp.csr_matrix(plant.damping_operator, dtype=float)
-        self._nonlinear = _nonlinear_term(plant)
-        pattern = abs(self._stiffness) + abs(damping) + sp.eye(n)
+        self._damping = sp.csr_matrix(plant.damping_operator, dtype=float)
+        self._nonlinear = _StretchingTerm.of(plant)
+        pattern = abs(self._stiffness) + abs(self._damping) + sp.eye(n)
         if self._nonlinear is not None:
-            pattern = pattern + abs(self._nonlinear.pattern)
-        self._kl, self._ku = _bandwidths(pattern)
-        self._gbmv = _banded_product(n, self._kl, self._ku)
-        self._damping = damping
+            pattern = pattern + abs(self._nonlinear.tension)
+        kl, ku = _bandwidths(pattern)
         self._input = np.array(plant.input_vector, dtype=float)
         outputs = np.asarray(plant.output_matrix_state(), dtype=float)
         self._output = np.ascontiguousarray(outputs[:, :n])  # y = C_w w + C_v w'
-        self._output_velocity = np.ascontiguousarray(outputs[:, n:]) \
-            if np.any(outputs[:, n:]) else None  # the SDOF reads x' directly
-        self._input_half = self._half * self._input
-        self._force_tolerance_factor = 1.0 / max(float(self._input_half @ self._input_half),
-                                                 np.finfo(float).tiny)
+        self._output_velocity = np.ascontiguousarray(outputs[:, n:])  # the SDOF reads x'
+        self._reads_velocity = bool(np.any(self._output_velocity))
+        input_half = self._half * self._input
 
-        # work buffers, reused every step (no allocation in the hot loop)
+        # the kernel's arguments: layout, coefficients, vectors (in place)
+        self._layout = np.zeros(_LAYOUT_SIZE, dtype=np.int64)
+        self._layout[[_N, _KL, _KU, _MAXITER, _READS_VELOCITY]] = \
+            (n, kl, ku, NEWTON_MAXITER, self._reads_velocity)
+        self._coefficients = np.zeros(_COEFFICIENTS_SIZE)
+        self._coefficients[[_HALF, _TOL2, _ATOL2]] = (self._half, newton_tol ** 2,
+                                                      NEWTON_ATOL ** 2)
+        if law is not None:
+            self._layout[[_HAS_LAW, _LINEAR_LAW, _CUBIC_OUTPUT]] = \
+                (1, law.is_linear, law.cubic_output)
+            self._coefficients[[_A, _B, _BETA, _GAMMA, _FORCE_LIMIT]] = \
+                (law.a, law.b, law.beta, law.gamma, law.force_limit)
+            self._coefficients[_FORCE_TOL_FACTOR] = \
+                1.0 / max(float(input_half @ input_half), np.finfo(float).tiny)
+        if self._nonlinear is not None:
+            self._nonlinear.describe(self._layout, self._coefficients)
+        self._quadratic_band, self._tension_band = \
+            (self._nonlinear.quadratic_band, self._nonlinear.tension_band) \
+            if self._nonlinear is not None else (_NO_BAND, _NO_BAND)
+        self._vectors = np.zeros((_VECTORS, n))  # h B f (held) or h/2 B, M^-1 B products
+        self._vectors[_FORCE_INPUT] = input_half if law is not None else 0.0
         self._w, self._v = np.zeros(n), np.zeros(n)
-        self._w1, self._x = np.zeros(n), np.zeros(n)
-        self._acc, self._residual = np.zeros(n), np.zeros(n)
-        self._phi = [np.zeros(n) for _ in range(4)]  # N remainder: now, previous, guess, new
-        self._y_buffer = np.zeros(2)
-        self._held = np.zeros(n)  # h B f for a held force f
-        self._force = 0.0
-        self._force_prev = 0.0
-
-        self.nfev = self.njev = self.nlu = 0
-        self.nsteps = self.newton_iterations = 0
+        self._phi = np.zeros((2, n))  # N remainder: now, previous step
+        self._work = np.zeros((_WORK_ROWS, n))
+        self._forces = np.zeros(2)  # the law's force: now, previous step
+        self._counts = np.zeros(2, dtype=np.int64)  # Newton iterations, accepted steps
+        self._restart_evaluations = 0
+        self.njev = self.nlu = 0
         self._load(state0, self.t0)
         self._refresh_jacobian()
 
@@ -238,6 +245,18 @@ class _TrapezoidalIntegrator:
     @property
     def y(self) -> np.ndarray:
         return np.concatenate([self._w, self._v])
+
+    @property
+    def newton_iterations(self) -> int:
+        return int(self._counts[0])
+
+    @property
+    def nsteps(self) -> int:
+        return int(self._counts[1])
+
+    @property
+    def nfev(self) -> int:
+        return self.newton_iterations + self._restart_evaluations
 
     def step(self) -> str | None:
         """Take one step; returns None on success or the failure message."""
@@ -258,13 +277,20 @@ class _TrapezoidalIntegrator:
         steps = require_int("steps", steps, minimum=0)
         if self.status != "running":
             raise RuntimeError("Attempt to step on a failed or finished solver.")
-        remaining = math.inf if math.isinf(self.t_bound) else \
-            math.ceil((self.t_bound - self.t) / self.step_size - 1e-9)
-        for _ in range(min(steps, remaining)):
-            message = self._step()
-            if message is not None:
-                self.status, self.message = "failed", message
-                return message
+        if not math.isinf(self.t_bound):
+            steps = min(steps, math.ceil((self.t_bound - self.t) / self.step_size - 1e-9))
+        while steps > 0:
+            code, done, detail = self._kernel(steps)
+            self._steps_since_reset += done
+            steps -= done
+            if code != _CONVERGED:  # stale iteration matrix? refresh once at w0 and retry
+                self._refresh_jacobian()
+                code, done, detail = self._kernel(1)
+                self._steps_since_reset += done
+                steps -= done
+                if code != _CONVERGED:
+                    self.status, self.message = "failed", self._failure(code, detail)
+                    return self.message
         if self.t >= self.t_bound - 1e-9 * self.step_size:
             self.status, self.message = "finished", "The solver successfully reached t_bound."
         return None
@@ -302,24 +328,42 @@ class _TrapezoidalIntegrator:
     def outputs(self) -> np.ndarray:
         """The sensor outputs ``y = C_w w + C_v w'`` at the current state."""
         y = self._output @ self._w
-        if self._output_velocity is not None:
+        if self._reads_velocity:
             y += self._output_velocity @ self._v
         return y
 
     @property
     def force(self) -> float:
         """The force acting now (held, or the feedback law at the current state)."""
-        return self._force
+        return float(self._forces[0])
 
     # -- machinery -----------------------------------------------------------------
+
+    def _kernel(self, steps: int) -> tuple[int, int, float]:
+        return _trapezoid_steps(steps, self._layout, self._coefficients, self._lu, self._piv,
+                                self._stiffness_band, self._velocity_band,
+                                self._quadratic_band, self._tension_band, self._output,
+                                self._output_velocity, self._vectors, self._w, self._v,
+                                self._phi, self._forces, self._work, self._counts)
+
+    def _failure(self, code: int, detail: float) -> str:
+        t = self.t
+        if code == _FORCE_NOT_CONVERGED:
+            return f"the feedback force did not converge at t = {t:g}"
+        if code == _NEWTON_DIVERGED:
+            return f"Newton diverged at t = {t:g} (residual {detail:.3g})"
+        if code == _NEWTON_NOT_CONVERGED:
+            return f"Newton did not converge in {NEWTON_MAXITER} iterations at t = {t:g}"
+        return f"the state is not finite at t = {t + self.step_size:g} (diverged)"
 
     def _refresh_jacobian(self) -> None:
         """New iteration matrix at the current ``w``: banded storage, LU, ``M^-1 B``."""
         n, h, half = self.plant.dof, self.step_size, self._half
-        kl, ku = self._kl, self._ku
+        kl, ku = int(self._layout[_KL]), int(self._layout[_KU])
         stiffness = self._stiffness
         if self._nonlinear is not None:
-            stiffness = stiffness + self._nonlinear.set_reference(self._w)
+            stiffness = stiffness + self._nonlinear.set_reference(self._w, self._layout,
+                                                                  self._coefficients)
         eye = sp.eye(n, format="csr")
         iteration = eye - half * self._damping - half * half * stiffness
         self._stiffness_band = _band_storage(h * stiffness, kl, ku)
@@ -330,140 +374,28 @@ class _TrapezoidalIntegrator:
         if info != 0:
             raise ParameterError(f"the iteration matrix is singular (dgbtrf info {info}) "
                                  f"at step {h:g}")
+        self._vectors[_INVERSE_DIAGONAL] = 1.0 / self._lu[kl + ku]
         self.njev += 1
         self.nlu += 1
-        z, _ = _dgbtrs(self._lu, kl, ku, self._input.copy(), self._piv)
-        self._z_velocity = half * z  # dv1/df1
-        self._z_position = half * half * z  # dw1/df1
-        self._q = self._output @ self._z_position  # dy/df1
-        if self._output_velocity is not None:
-            self._q += self._output_velocity @ self._z_velocity
-        self._q_values = tuple(self._q.tolist())
+        z, _ = lapack.dgbtrs(self._lu, kl, ku, self._input.copy(), self._piv)
+        self._vectors[_Z_VELOCITY] = half * z  # dv1/df1
+        self._vectors[_Z_POSITION] = half * half * z  # dw1/df1
+        q = self._output @ self._vectors[_Z_POSITION] \
+            + self._output_velocity @ self._vectors[_Z_VELOCITY]  # dy/df1
+        self._coefficients[[_Q1, _Q2]] = q
         if self._law is not None:
-            self._linear_slope = 1.0 - float(self._law.gain_row @ self._q)
+            self._coefficients[_LINEAR_SLOPE] = 1.0 - float(self._law.gain_row @ q)
         self._restart()
 
     def _restart(self) -> None:
         """Explicit-end terms at the current state (no history: extrapolate as constant)."""
         if self._law is not None:
-            y1, y2 = self.outputs().tolist()
-            self._force = self._force_prev = self._law.force(y1, y2)[0]
+            self._forces[:] = self._law.force(*self.outputs().tolist())[0]
         if self._nonlinear is not None:
-            phi_now = self._phi[0]
-            self._nonlinear.remainder(self._w, self._half, phi_now)
-            self._phi[1][:] = phi_now
-            self.nfev += 1
-
-    def _step(self) -> str | None:
-        message = self._try_step()
-        if message is not None:  # stale iteration matrix? refresh once at w0 and retry
-            self._refresh_jacobian()
-            message = self._try_step()
-        return message
-
-    def _try_step(self) -> str | None:
-        n, kl, ku, half = self.plant.dof, self._kl, self._ku, self._half
-        w0, v0, w1, x, acc = self._w, self._v, self._w1, self._x, self._acc
-        nonlinear, law = self._nonlinear, self._law
-        phi_now, phi_prev, guess, phi_new = self._phi
-
-        # explicit end and the known part of the implicit end: acc = v0 + h/2 (...)
-        if law is not None:
-            _dcopy(self._input_half, acc)
-            _dscal(self._force, acc)
-        else:
-            _dcopy(self._held, acc)
-        if nonlinear is not None:
-            _daxpy(phi_now, acc, n, 1.0)
-            _dcopy(phi_now, guess)  # linear extrapolation of N to t1
-            _dscal(2.0, guess)
-            _daxpy(phi_prev, guess, n, -1.0)
-        gbmv = self._gbmv
-        gbmv(n, n, kl, ku, 1.0, self._stiffness_band, w0, 1, 0, 1.0, acc, 1, 0, 0, 1)
-        gbmv(n, n, kl, ku, 1.0, self._velocity_band, v0, 1, 0, 1.0, acc, 1, 0, 0, 1)
-
-        force = 2.0 * self._force - self._force_prev
-        residual_old = math.inf
-        for iteration in range(1, self._newton_maxiter + 1):
-            self.newton_iterations += 1
-            self.nfev += 1
-            _dcopy(acc, x)
-            if nonlinear is not None:
-                _daxpy(guess, x, n, 1.0)
-            _dgbtrs(self._lu, kl, ku, x, self._piv, 0, n, self._lu.shape[0], n, 1)
-            _dcopy(w0, w1)  # w1 = w0 + h/2 (v0 + v1)
-            _daxpy(v0, w1, n, half)
-            _daxpy(x, w1, n, half)
-            tol2 = self._newton_tol2 * (_ddot(x, x) + NEWTON_ATOL * NEWTON_ATOL)
-            if law is not None:
-                force = self._implicit_force(w1, x, force, tol2)
-                if force is None:
-                    return f"the feedback force did not converge at t = {self.t:g}"
-                _daxpy(self._z_velocity, x, n, force)
-                _daxpy(self._z_position, w1, n, force)
-            if nonlinear is None:
-                break
-            nonlinear.remainder(w1, half, phi_new)
-            residual_vector = self._residual
-            _dcopy(phi_new, residual_vector)
-            _daxpy(guess, residual_vector, n, -1.0)
-            residual = _ddot(residual_vector, residual_vector)
-            if residual <= tol2:
-                break
-            if residual >= residual_old or not math.isfinite(residual):
-                return (f"Newton diverged at t = {self.t:g} (residual "
-                        f"{math.sqrt(residual):.3g} after {iteration} iterations)")
-            residual_old = residual
-            guess, phi_new = phi_new, guess
-        else:
-            return (f"Newton did not converge in {self._newton_maxiter} iterations "
-                    f"at t = {self.t:g}")
-
-        if not math.isfinite(tol2):
-            return f"the state is not finite at t = {self.t + self.step_size:g} (diverged)"
-        self._w, self._w1 = w1, w0
-        self._v, self._x = x, v0
-        if nonlinear is not None:
-            self._phi = [phi_new, phi_now, phi_prev, guess]
-        if law is not None:
-            self._force_prev, self._force = self._force, force
-        self.nsteps += 1
-        self._steps_since_reset += 1
-        return None
-
-    def _implicit_force(self, w1: np.ndarray, v1: np.ndarray, force: float,
-                        tol2: float) -> float | None:
-        """Solve ``f1 = law(C w1(f1))``, ``w1(f) = w1 + (h/2)^2 z f``, by scalar Newton.
-
-        ``w1``, ``v1`` are the new state without the implicit force. ``tol2`` bounds
-        the squared velocity residual, ``(h/2)^2 |B|^2`` times the squared force
-        mismatch. Saturation has zero slope where clipped.
-        """
-        law, q = self._law, self._q
-        np.dot(self._output, w1, out=self._y_buffer)
-        if self._output_velocity is not None:
-            self._y_buffer += self._output_velocity @ v1
-        y1x, y2x = self._y_buffer.tolist()
-        q1, q2 = self._q_values
-        if self._linear_law:  # f = g.y: solved exactly unless it saturates
-            force = law.requested_force(y1x, y2x) / self._linear_slope
-            if abs(force) <= law.force_limit:
-                return force
-        tol2 = tol2 * self._force_tolerance_factor
-        for _ in range(self._newton_maxiter):
-            y1, y2 = y1x + q1 * force, y2x + q2 * force
-            value, saturated = law.force(y1, y2)
-            mismatch = force - value
-            if saturated:
-                slope = 1.0
-            elif self._linear_law:
-                slope = self._linear_slope
-            else:
-                slope = 1.0 - float(law.derivative(y1, y2) @ q)
-            force -= mismatch / slope
-            if mismatch * mismatch <= tol2:
-                return force
-        return None
+            _stretching_remainder(self._layout, self._coefficients, self._quadratic_band,
+                                  self._tension_band, self._w, self._phi[0])
+            self._phi[1] = self._phi[0]
+            self._restart_evaluations += 1
 
 
 class HeldForceIntegrator(_TrapezoidalIntegrator):
@@ -502,8 +434,9 @@ class HeldForceIntegrator(_TrapezoidalIntegrator):
 
     def set_force(self, force: float) -> None:
         """Hold ``force`` from now on (until the next call)."""
-        self._force = require_real("force", force)
-        np.multiply(self._input, self.step_size * self._force, out=self._held)
+        force = require_real("force", force)
+        self._forces[0] = force
+        np.multiply(self._input, self.step_size * force, out=self._vectors[_FORCE_INPUT])
 
 
 class ClosedLoopIntegrator(_TrapezoidalIntegrator):
@@ -543,69 +476,240 @@ class ClosedLoopIntegrator(_TrapezoidalIntegrator):
         return self._law
 
 
-# -- nonlinear terms: N(w) minus its banded Jacobian at a reference state --------------
+# -- the nonlinear term: N(w) = k (w^T Q w) T w, minus its banded Jacobian at a reference -----
 
 class _StretchingTerm:
-    """``N(w) = k (w^T Q w) T w`` with banded BLAS kernels (the panel's stretching)."""
+    """The von Karman stretching ``N(w) = k (w^T Q w) T w`` in band storage for the kernel."""
 
     def __init__(self, coefficient: float, quadratic, tension):
         self._k = float(coefficient)
         quadratic = sp.csr_matrix(quadratic, dtype=float)
-        tension = sp.csr_matrix(tension, dtype=float)
-        self.pattern = tension
-        self._n = tension.shape[0]
+        self.tension = sp.csr_matrix(tension, dtype=float)
         self._qkl, self._qku = _bandwidths(quadratic)
-        self._tkl, self._tku = _bandwidths(tension)
-        self._quadratic_product = _banded_product(self._n, self._qkl, self._qku)
-        self._tension_product = _banded_product(self._n, self._tkl, self._tku)
-        self._quadratic = _band_storage(quadratic, self._qkl, self._qku)
-        self._tension_band = _band_storage(tension, self._tkl, self._tku)
-        self._tension = tension
-        self._qw = np.zeros(self._n)
-        self._reference = 0.0
+        self._tkl, self._tku = _bandwidths(self.tension)
+        self.quadratic_band = _band_storage(quadratic, self._qkl, self._qku)
+        self.tension_band = _band_storage(self.tension, self._tkl, self._tku)
 
-    def _scalar(self, w: np.ndarray) -> float:
-        qw = self._quadratic_product(self._n, self._n, self._qkl, self._qku, 1.0,
-                                     self._quadratic, w, 1, 0, 0.0, self._qw, 1, 0, 0, 1)
-        return self._k * _ddot(w, qw)
+    @classmethod
+    def of(cls, plant: SecondOrderPlant) -> "_StretchingTerm | None":
+        """The plant's nonlinear term (None for a linear plant)."""
+        if plant.is_linear:
+            return None
+        form = plant.stretching_form()
+        if form is None:
+            raise ParameterError(
+                f"plant {type(plant).__name__} is nonlinear without a stretching form: the "
+                "integrator needs N(w) = k (w^T Q w) T w (SecondOrderPlant.stretching_form)")
+        return cls(*form)
 
-    def set_reference(self, w: np.ndarray):
+    def describe(self, layout: np.ndarray, coefficients: np.ndarray) -> None:
+        """Write the term's bandwidths and ``k`` into the kernel's arguments."""
+        layout[[_STRETCHING, _QKL, _QKU, _TKL, _TKU]] = \
+            (1, self._qkl, self._qku, self._tkl, self._tku)
+        coefficients[_STRETCHING_K] = self._k
+
+    def set_reference(self, w: np.ndarray, layout: np.ndarray, coefficients: np.ndarray):
         """Banded Jacobian part ``k (w^T Q w) T`` at ``w``; later remainders subtract it."""
-        self._reference = self._scalar(w)
-        return self._reference * self._tension
-
-    def remainder(self, w: np.ndarray, scale: float, out: np.ndarray) -> None:
-        """``out = scale (N(w) - J_ref w)``."""
-        factor = scale * (self._scalar(w) - self._reference)
-        self._tension_product(self._n, self._n, self._tkl, self._tku, factor,
-                              self._tension_band, w, 1, 0, 0.0, out, 1, 0, 0, 1)
+        reference = _stretching_scalar(layout, coefficients, self.quadratic_band, w)
+        coefficients[_REFERENCE] = reference
+        return reference * self.tension
 
 
-class _GenericTerm:
-    """Any plant's ``N`` through its own methods (sparse products: slower)."""
+# -- the step kernel (compiled): everything a step does between two LU refreshes --------
 
-    def __init__(self, plant: SecondOrderPlant):
-        self._plant = plant
-        banded = plant.nonlinear_jacobian(np.zeros(plant.dof))[0]
-        self.pattern = sp.csr_matrix((plant.dof, plant.dof)) if banded is None else \
-            sp.csr_matrix(banded)
-        self._reference = self.pattern
+# indices into the kernel's integer layout and float coefficients
+_N, _KL, _KU, _MAXITER, _READS_VELOCITY, _HAS_LAW, _LINEAR_LAW, _CUBIC_OUTPUT, \
+    _STRETCHING, _QKL, _QKU, _TKL, _TKU = range(13)
+_LAYOUT_SIZE = 13
+_HALF, _TOL2, _ATOL2, _A, _B, _BETA, _GAMMA, _FORCE_LIMIT, _LINEAR_SLOPE, \
+    _FORCE_TOL_FACTOR, _Q1, _Q2, _STRETCHING_K, _REFERENCE = range(14)
+_COEFFICIENTS_SIZE = 14
+# rows of the kernel's vectors: h B f (held force) or h/2 B (the law's), dv1/df1, dw1/df1,
+# 1 / U_jj of the iteration matrix's LU
+_FORCE_INPUT, _Z_VELOCITY, _Z_POSITION, _INVERSE_DIAGONAL = range(4)
+_VECTORS = 4
+_WORK_ROWS = 5  # w1, v1, known part of the step equation, N guess, N new
+_NO_BAND = np.zeros((1, 1), order="F")
+# the kernel's outcome of a step
+_CONVERGED, _FORCE_NOT_CONVERGED, _NEWTON_DIVERGED, _NEWTON_NOT_CONVERGED, _NOT_FINITE = range(5)
 
-    def set_reference(self, w: np.ndarray):
-        banded = self._plant.nonlinear_jacobian(w)[0]
-        self._reference = sp.csr_matrix(self.pattern.shape) if banded is None else \
-            sp.csr_matrix(banded, dtype=float)
-        return self._reference
 
-    def remainder(self, w: np.ndarray, scale: float, out: np.ndarray) -> None:
-        out[:] = scale * (self._plant.nonlinear_acceleration(w) - self._reference @ w)
+@numba.njit(cache=True)
+def _band_product(band, kl, ku, x, y, scale):
+    """``y += scale A x`` for ``A`` in LAPACK band storage ``band[ku + i - j, j] = a_ij``."""
+    n = x.size
+    for j in range(n):
+        xj = scale * x[j]
+        for i in range(max(0, j - ku), min(n, j + kl + 1)):
+            y[i] += band[ku + i - j, j] * xj
 
 
-def _nonlinear_term(plant: SecondOrderPlant):
-    if plant.is_linear:
-        return None
-    form = plant.stretching_form()
-    return _GenericTerm(plant) if form is None else _StretchingTerm(*form)
+@numba.njit(cache=True)
+def _band_solve(lu, piv, inverse_diagonal, kl, ku, b):
+    """``b = M^-1 b`` from ``dgbtrf``'s factors (0-based pivots), as ``dgbtrs``.
+
+    ``inverse_diagonal`` holds ``1 / U_jj``: a division per row would be the
+    longest link of the back substitution's dependency chain.
+    """
+    n = b.size
+    diagonal = kl + ku
+    for j in range(n - 1):
+        swap = piv[j]
+        if swap != j:
+            b[j], b[swap] = b[swap], b[j]
+        bj = b[j]
+        for i in range(1, min(kl, n - 1 - j) + 1):
+            b[j + i] -= lu[diagonal + i, j] * bj
+    for j in range(n - 1, -1, -1):
+        b[j] *= inverse_diagonal[j]
+        bj = b[j]
+        for i in range(max(0, j - diagonal), j):
+            b[i] -= lu[diagonal + i - j, j] * bj
+
+
+@numba.njit(cache=True)
+def _stretching_scalar(layout, coefficients, quadratic, w):
+    """``k w^T Q w`` for ``Q`` in band storage, in one pass."""
+    n, kl, ku = w.size, layout[_QKL], layout[_QKU]
+    total = 0.0
+    for j in range(n):
+        column = 0.0
+        for i in range(max(0, j - ku), min(n, j + kl + 1)):
+            column += quadratic[ku + i - j, j] * w[i]
+        total += column * w[j]
+    return coefficients[_STRETCHING_K] * total
+
+
+@numba.njit(cache=True)
+def _stretching_remainder(layout, coefficients, quadratic, tension, w, out):
+    """``out = h/2 (N(w) - J_ref w)`` with ``N(w) = k (w^T Q w) T w``, ``J_ref = k s_ref T``."""
+    factor = coefficients[_HALF] * (_stretching_scalar(layout, coefficients, quadratic, w)
+                                    - coefficients[_REFERENCE])
+    out[:] = 0.0
+    _band_product(tension, layout[_TKL], layout[_TKU], w, out, factor)
+
+
+@numba.njit(cache=True)
+def _law_force(layout, coefficients, y1, y2):
+    """``(f, saturated, df/dy1, df/dy2)`` of :class:`.feedback.FeedbackLaw`."""
+    z = y1 if layout[_CUBIC_OUTPUT] == 0 else y2
+    z2 = z * z
+    beta, gamma = coefficients[_BETA], coefficients[_GAMMA]
+    requested = coefficients[_A] * y1 + coefficients[_B] * y2 + z * z2 * (beta - gamma * z2)
+    cubic_slope = 3.0 * beta * z2 - 5.0 * gamma * z2 * z2
+    dy1 = coefficients[_A] + (cubic_slope if layout[_CUBIC_OUTPUT] == 0 else 0.0)
+    dy2 = coefficients[_B] + (cubic_slope if layout[_CUBIC_OUTPUT] == 1 else 0.0)
+    limit = coefficients[_FORCE_LIMIT]
+    if abs(requested) > limit:
+        return math.copysign(limit, requested), True, dy1, dy2
+    return requested, False, dy1, dy2
+
+
+@numba.njit(cache=True)
+def _implicit_force(layout, coefficients, output, output_velocity, w1, v1, force, tol2):
+    """Solve ``f1 = law(C w1(f1))``, ``w1(f) = w1 + (h/2)^2 z f``, by scalar Newton.
+
+    ``w1``, ``v1`` are the new state without the implicit force. ``tol2`` bounds
+    the squared velocity residual, ``(h/2)^2 |B|^2`` times the squared force
+    mismatch. Saturation has zero slope where clipped. Returns ``(f, converged)``.
+    """
+    y1x, y2x = np.dot(output[0], w1), np.dot(output[1], w1)
+    if layout[_READS_VELOCITY]:
+        y1x += np.dot(output_velocity[0], v1)
+        y2x += np.dot(output_velocity[1], v1)
+    q1, q2 = coefficients[_Q1], coefficients[_Q2]
+    linear = layout[_LINEAR_LAW] == 1
+    if linear:  # f = g.y: solved exactly unless it saturates
+        requested = coefficients[_A] * y1x + coefficients[_B] * y2x
+        force = requested / coefficients[_LINEAR_SLOPE]
+        if abs(force) <= coefficients[_FORCE_LIMIT]:
+            return force, True
+    tol2 *= coefficients[_FORCE_TOL_FACTOR]
+    for _ in range(layout[_MAXITER]):
+        value, saturated, dy1, dy2 = _law_force(layout, coefficients,
+                                                y1x + q1 * force, y2x + q2 * force)
+        mismatch = force - value
+        if saturated:
+            slope = 1.0
+        elif linear:
+            slope = coefficients[_LINEAR_SLOPE]
+        else:
+            slope = 1.0 - (dy1 * q1 + dy2 * q2)
+        force -= mismatch / slope
+        if mismatch * mismatch <= tol2:
+            return force, True
+    return force, False
+
+
+@numba.njit(cache=True)
+def _trapezoid_steps(steps, layout, coefficients, lu, piv, stiffness, velocity, quadratic,
+                     tension, output, output_velocity, vectors, w, v, phi, forces, work, counts):
+    """Take up to ``steps`` trapezoidal steps in place; ``(outcome, steps taken, detail)``.
+
+    A failed step leaves the state at its start (``detail``: the last residual).
+    """
+    n, kl, ku = layout[_N], layout[_KL], layout[_KU]
+    half = coefficients[_HALF]
+    has_law, stretching = layout[_HAS_LAW] == 1, layout[_STRETCHING] == 1
+    w1, x, known, guess, new = work[0], work[1], work[2], work[3], work[4]
+    for taken in range(steps):
+        # explicit end and the known part of the implicit end: v0 + h/2 (...)
+        for i in range(n):
+            known[i] = vectors[_FORCE_INPUT, i] * (forces[0] if has_law else 1.0)
+        if stretching:
+            for i in range(n):
+                known[i] += phi[0, i]
+                guess[i] = 2.0 * phi[0, i] - phi[1, i]  # linear extrapolation of N to t1
+        _band_product(stiffness, kl, ku, w, known, 1.0)
+        _band_product(velocity, kl, ku, v, known, 1.0)
+
+        force = 2.0 * forces[0] - forces[1]
+        residual_old = math.inf
+        converged = False
+        for _ in range(layout[_MAXITER]):
+            counts[0] += 1
+            for i in range(n):
+                x[i] = known[i] + (guess[i] if stretching else 0.0)
+            _band_solve(lu, piv, vectors[_INVERSE_DIAGONAL], kl, ku, x)
+            for i in range(n):  # w1 = w0 + h/2 (v0 + v1)
+                w1[i] = w[i] + half * (v[i] + x[i])
+            tol2 = coefficients[_TOL2] * (np.dot(x, x) + coefficients[_ATOL2])
+            if has_law:
+                force, found = _implicit_force(layout, coefficients, output, output_velocity,
+                                               w1, x, force, tol2)
+                if not found:
+                    return _FORCE_NOT_CONVERGED, taken, math.nan
+                for i in range(n):
+                    x[i] += vectors[_Z_VELOCITY, i] * force
+                    w1[i] += vectors[_Z_POSITION, i] * force
+            if not stretching:
+                converged = True
+                break
+            _stretching_remainder(layout, coefficients, quadratic, tension, w1, new)
+            residual = 0.0
+            for i in range(n):
+                residual += (new[i] - guess[i]) ** 2
+            if residual <= tol2:
+                converged = True
+                break
+            if residual >= residual_old or not math.isfinite(residual):
+                return _NEWTON_DIVERGED, taken, math.sqrt(residual)
+            residual_old = residual
+            guess[:] = new
+        if not converged:
+            return _NEWTON_NOT_CONVERGED, taken, math.sqrt(residual_old)
+        if not math.isfinite(tol2):
+            return _NOT_FINITE, taken, math.nan
+        w[:] = w1
+        v[:] = x
+        if stretching:
+            phi[1] = phi[0]
+            phi[0] = new
+        if has_law:
+            forces[1] = forces[0]
+            forces[0] = force
+        counts[1] += 1
+    return _CONVERGED, steps, 0.0
 
 
 # -- helpers -------------------------------------------------------------------------
@@ -617,31 +721,6 @@ def _bandwidths(matrix) -> tuple[int, int]:
     if offsets.size == 0:
         return 0, 0
     return int(max(0, -offsets.min())), int(max(0, offsets.max()))
-
-
-def _banded_product(n: int, kl: int, ku: int):
-    """``dgbmv`` for an ``n x n`` band matrix, or a dense equivalent when ``n`` is too small.
-
-    scipy's ``dgbmv`` wrapper requires ``m >= kl + ku + 1`` (BLAS itself does
-    not), which a fully coupled system smaller than its band violates (the
-    2-DOF model: ``n = 2``, ``kl = ku = 1``). Same positional arguments and
-    in-place update of ``y`` (``overwrite_y = 1``) as the calls in this module.
-    """
-    if n >= kl + ku + 1:
-        return _dgbmv
-    rows, cols = np.indices((n, n)).reshape(2, -1)
-    inside = (cols - rows <= ku) & (rows - cols <= kl)
-    rows, cols = rows[inside], cols[inside]
-
-    def small_gbmv(m, n_cols, kl_, ku_, alpha, band, x, incx, offx, beta, y, incy, offy,
-                   trans, overwrite_y):
-        dense = np.zeros((m, n_cols))
-        dense[rows, cols] = band[ku + rows - cols, cols]
-        y *= beta
-        y += alpha * (dense @ x)
-        return y
-
-    return small_gbmv
 
 
 def _band_storage(matrix, kl: int, ku: int, *, extra: int = 0) -> np.ndarray:

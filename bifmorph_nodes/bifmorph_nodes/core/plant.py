@@ -77,8 +77,9 @@ class SecondOrderPlant(ABC):
     def stretching_form(self) -> tuple[float, sp.spmatrix, sp.spmatrix] | None:
         """``(k, Q, T)`` when ``N(w) = k (w^T Q w) T w`` with banded ``Q``, ``T``, else None.
 
-        The von Karman stretching structure; it lets the integrator evaluate
-        ``N`` with banded kernels. Plants without it return None.
+        The von Karman stretching structure (a single cubic spring is one too:
+        ``Q = T = e_i e_i^T``); the integrator's compiled kernel evaluates ``N``
+        through it, and refuses a nonlinear plant that returns None.
         """
         return None
 
