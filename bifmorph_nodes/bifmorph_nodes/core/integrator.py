@@ -220,7 +220,7 @@ class _TrapezoidalIntegrator:
         self._quadratic_band, self._tension_band = \
             (self._nonlinear.quadratic_band, self._nonlinear.tension_band) \
             if self._nonlinear is not None else (_NO_BAND, _NO_BAND)
-        self._vectors = np.zeros((_VECTORS, n))  # h B f (held) or h/2 B, M^-1 B products
+        self._vectors = np.zeros((_VECTORS, n))  # rows: see _FORCE_INPUT .. _INVERSE_DIAGONAL
         self._vectors[_FORCE_INPUT] = input_half if law is not None else 0.0
         self._w, self._v = np.zeros(n), np.zeros(n)
         self._phi = np.zeros((2, n))  # N remainder: now, previous step
