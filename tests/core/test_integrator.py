@@ -239,6 +239,23 @@ def test_large_amplitude_at_a_large_step_converges(panel80):
     assert solver.newton_iterations / solver.nsteps < 6
 
 
+def test_a_failed_attempt_leaves_the_state_for_the_refreshed_retry(panel80):
+    # at amplitude 2.5 and h = 0.01 one step outgrows the iteration matrix: the
+    # kernel gives up, the Jacobian is refreshed at the step's start, the step retried
+    solver = HeldForceIntegrator(panel80, 0.01, panel80.first_mode_state(2.5))
+    for _ in range(50):
+        before, refreshes = solver.y, solver.njev
+        assert solver.step() is None
+        if solver.njev > refreshes:
+            break
+    else:
+        pytest.fail("no step needed a refreshed iteration matrix")
+    # the retry is the step a solver built fresh at that state takes
+    fresh = HeldForceIntegrator(panel80, 0.01, before)
+    assert fresh.step() is None and fresh.njev == 1
+    np.testing.assert_allclose(solver.y, fresh.y, rtol=0, atol=1e-12 * np.abs(fresh.y).max())
+
+
 @pytest.mark.parametrize("offset", [-4.0, 4.0])
 def test_closed_loop_growth_rate_is_the_critical_eigenvalue(panel80, offset):
     a = -467.81 - offset  # either side of the continuous Hopf point (DESIGN.md)
