@@ -20,7 +20,7 @@ import numpy as np
 
 #: Distributions whose versions go into the report (the rclpy wheel is
 #: ``ros-jazzy-rclpy``; NOTES.md).
-VERSIONED_DISTRIBUTIONS = ("numpy", "scipy", "ros-jazzy-rclpy", "mcap")
+VERSIONED_DISTRIBUTIONS = ("numpy", "scipy", "numba", "ros-jazzy-rclpy", "mcap")
 
 
 def summarize(values: Iterable[float]) -> dict:
