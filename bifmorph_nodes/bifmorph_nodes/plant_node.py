@@ -50,8 +50,14 @@ DEFAULT_CONTROL_PERIOD = 0.0005
 #: designed limit cycle (~0.1) and the controller's cut (0.5).
 DEFAULT_HARD_LIMIT = 1.0
 MODES = ("lockstep", "real_time")
-#: Wall seconds between repeats of sample 0 until the controller answers it.
-FIRST_SAMPLE_REPEAT = 0.5
+#: Wall seconds without an answer after which lockstep says the current
+#: sample again (each watchdog tick, until the answer or the command timeout).
+#: Reliable DDS repairs a lost message only at the writer's next heartbeat
+#: (1-3 s), which would trip the timeout; the controller answers a repeated
+#: step with the same command. 500 round trips of the loop here.
+SAMPLE_REPEAT = 0.2
+#: Wall seconds between looks of the lockstep watchdog.
+WATCHDOG_PERIOD = 0.05
 
 PARAMETERS = (
     ParameterSpec("model", "panel", "plant model: panel", constraints="one of: panel",
@@ -133,7 +139,7 @@ class PlantNode(Node):
         self._build_plant(cfg["panel"])
         self._state = PlantStatus.STATE_RUNNING
         self._fault = ""
-        self._counts = {"late": 0, "stale": 0, "rejected": 0}
+        self._counts = {"late": 0, "stale": 0, "rejected": 0, "repeats": 0, "repeated_step": -1}
         self._force = 0.0
         self._answered = True  # real time: did the command for the last sample arrive?
         self._last_command_wall = time.monotonic()
@@ -153,7 +159,7 @@ class PlantNode(Node):
             period = cfg["control_period"] / cfg["real_time_factor"]
             self._tick = self.create_timer(period, self._on_real_time_tick)
         else:
-            self._watchdog = self.create_timer(0.05, self._on_watchdog)
+            self._watchdog = self.create_timer(WATCHDOG_PERIOD, self._on_watchdog)
             self._safe_timer = None
         # lockstep: the first sample starts the loop once the controller listens
         self._start_timer = self.create_timer(0.1, self._on_start)
@@ -311,7 +317,7 @@ class PlantNode(Node):
         if not self._started or self._state != PlantStatus.STATE_RUNNING:
             return
         waited = time.monotonic() - self._last_command_wall
-        if self._plant.step == 0 and waited > FIRST_SAMPLE_REPEAT:
+        if self._plant.step == 0 and waited > SAMPLE_REPEAT:
             # a controller found on the graph may not have matched our publisher yet
             # when sample 0 went out: say it again rather than declare a fault
             self._last_command_wall = time.monotonic()
@@ -322,6 +328,14 @@ class PlantNode(Node):
             self.get_logger().error(reason)
             self._set_state(PlantStatus.STATE_SAFE, reason)
             self._safe_timer = self.create_timer(1.0 / self._cfg["safe_rate"], self._on_safe_tick)
+        elif waited > SAMPLE_REPEAT:  # the sample or its answer may be lost: say it again
+            if self._counts["repeated_step"] != self._plant.step:
+                self._counts["repeated_step"] = self._plant.step
+                self.get_logger().warning(
+                    f"no answer to sample {self._plant.step} in {waited:.2f} s: repeating it "
+                    f"every {WATCHDOG_PERIOD:g} s until the command timeout")
+            self._counts["repeats"] += 1
+            self._sample_pub.publish(self._sample_msg)
 
     def _on_safe_tick(self) -> None:
         self._advance(0.0)
@@ -348,6 +362,7 @@ class PlantNode(Node):
         self.get_logger().info(
             f"plant stopping at t={self._plant.time:.4f} (step {self._plant.step}): "
             f"{c['late']} late, {c['stale']} stale, {c['rejected']} rejected commands, "
+            f"{c['repeats']} samples repeated, "
             f"max |w| {self._plant.max_abs_displacement:.3g}")
         return super().destroy_node()
 

@@ -214,3 +214,33 @@ def test_start_stop_status():
 def test_bad_config_names_the_field(field, value, message):
     with pytest.raises(ParameterError, match=message):
         SweepConfig(**{field: value})
+
+
+def test_gains_that_take_effect_late_still_give_full_windows(panel40):
+    """Gains confirmed 2 tau after they were sent, the samples before withheld.
+
+    What the scheduler node does while the controller has not answered with
+    the new gains yet; each analysis window must still span a whole dwell.
+    """
+    delay = round(2.0 / H)  # longer than settle + dwell
+    config = SweepConfig(b_values=(0.0,))
+    sim = SampledLoopSimulation(panel40, FeedbackLaw(), H, hold="zoh")
+    scheduler = SweepScheduler(config)
+    waiting, due = None, None
+    events = scheduler.start()
+    while scheduler.phase not in ("done", "aborted") and sim.time < 300.0:
+        for event in events:
+            if isinstance(event, GainsCommand):
+                waiting, due = event, sim.step_count + delay
+        events = []
+        y1, y2 = sim.read()
+        if waiting is not None and sim.step_count >= due:
+            sim.set_gains(waiting.law(), enabled=waiting.enabled,
+                          kick_force=waiting.kick_force, kick_samples=waiting.kick_samples)
+            waiting = None
+        if waiting is None:  # answered with the gains last sent: the scheduler sees it
+            events = scheduler.on_sample(sim.step_count, sim.time, y1, y2)
+        sim.advance(y1, y2)
+    assert scheduler.phase == "done"
+    (point,) = scheduler.points
+    assert abs(point.a / predicted_a(40, 0.0) - 1) < 5e-4

@@ -103,6 +103,33 @@ def test_plant_parameters_stale_and_non_finite_commands_and_sigint(node_process,
     assert plant.interrupt(timeout=2.0) == 0
 
 
+def test_an_unanswered_sample_is_said_again_until_its_answer_comes(node_process, probe):
+    """A lost sample or answer costs one repeat (~0.2 s), not a fault.
+
+    Reliable DDS would repair the loss only at its next heartbeat, after the
+    command timeout; the controller answers a repeated step with the same command.
+    """
+    plant, samples, statuses, commands = start_plant(node_process, probe, command_timeout=5.0)
+    for step in range(3):
+        assert probe.spin_until(lambda step=step: samples[-1].step == step)
+        commands.publish(command(step, 0.1))
+    assert probe.spin_until(lambda: samples[-1].step == 3)
+    seen = len(samples)
+    # sample 3 goes unanswered, as if it or its command were lost on the way
+    assert probe.spin_until(lambda: len(samples) >= seen + 2, timeout=3.0), "no repeat"
+    original = samples[seen - 1]
+    for repeat in samples[seen:]:
+        assert (repeat.step, repeat.displacement, repeat.slope) == \
+            (3, original.displacement, original.slope)
+    assert probe.spin_until(lambda: "no answer to sample 3" in plant.log())
+    commands.publish(command(3, 0.1))
+    assert probe.spin_until(lambda: samples[-1].step == 4)
+    assert probe.spin_until(lambda: statuses[-1].step >= 4)
+    assert statuses[-1].state == PlantStatus.STATE_RUNNING and statuses[-1].fault == ""
+    assert statuses[-1].stale_commands == 0
+    assert plant.interrupt(timeout=2.0) == 0
+
+
 def test_plant_trips_above_the_hard_displacement_limit(node_process, probe):
     limit = 1e-5  # one step of force 10 at x_a moves the panel ~4e-4 there
     plant, samples, statuses, commands = start_plant(

@@ -340,7 +340,7 @@ class _TrapezoidalIntegrator:
     # -- machinery -----------------------------------------------------------------
 
     def _kernel(self, steps: int) -> tuple[int, int, float]:
-        return _trapezoid_steps(steps, self._layout, self._coefficients, self._lu, self._piv,
+        return _trapezoid_steps(steps, self._layout, self._coefficients, self._lu_rows, self._piv,
                                 self._stiffness_band, self._velocity_band,
                                 self._quadratic_band, self._tension_band, self._output,
                                 self._output_velocity, self._vectors, self._w, self._v,
@@ -366,14 +366,15 @@ class _TrapezoidalIntegrator:
                                                                   self._coefficients)
         eye = sp.eye(n, format="csr")
         iteration = eye - half * self._damping - half * half * stiffness
-        self._stiffness_band = _band_storage(h * stiffness, kl, ku)
+        self._stiffness_band = _band_storage(h * stiffness, kl, ku).T
         self._velocity_band = _band_storage(eye + half * self._damping + half * half * stiffness,
-                                            kl, ku)
+                                            kl, ku).T
         self._lu, self._piv, info = lapack.dgbtrf(_band_storage(iteration, kl, ku, extra=kl),
                                                   kl, ku)
         if info != 0:
             raise ParameterError(f"the iteration matrix is singular (dgbtrf info {info}) "
                                  f"at step {h:g}")
+        self._lu_rows = self._lu.T
         self._vectors[_INVERSE_DIAGONAL] = 1.0 / self._lu[kl + ku]
         self.njev += 1
         self.nlu += 1
@@ -487,8 +488,8 @@ class _StretchingTerm:
         self.tension = sp.csr_matrix(tension, dtype=float)
         self._qkl, self._qku = _bandwidths(quadratic)
         self._tkl, self._tku = _bandwidths(self.tension)
-        self.quadratic_band = _band_storage(quadratic, self._qkl, self._qku)
-        self.tension_band = _band_storage(self.tension, self._tkl, self._tku)
+        self.quadratic_band = _band_storage(quadratic, self._qkl, self._qku).T
+        self.tension_band = _band_storage(self.tension, self._tkl, self._tku).T
 
     @classmethod
     def of(cls, plant: SecondOrderPlant) -> "_StretchingTerm | None":
@@ -517,6 +518,11 @@ class _StretchingTerm:
 
 # -- the step kernel (compiled): everything a step does between two LU refreshes --------
 
+# The kernel takes band matrices in row storage, the transpose of LAPACK's
+# (``rows[j, ku + i - j] = a_ij``): C-contiguous whatever the size, so that
+# every plant (a panel, the 1-dof SDOF) calls the one compiled specialization
+# (numba types a (k, 1) LAPACK band, both C- and F-contiguous, as C).
+
 # indices into the kernel's integer layout and float coefficients
 _N, _KL, _KU, _MAXITER, _READS_VELOCITY, _HAS_LAW, _LINEAR_LAW, _CUBIC_OUTPUT, \
     _STRETCHING, _QKL, _QKU, _TKL, _TKU = range(13)
@@ -529,24 +535,24 @@ _COEFFICIENTS_SIZE = 14
 _FORCE_INPUT, _Z_VELOCITY, _Z_POSITION, _INVERSE_DIAGONAL = range(4)
 _VECTORS = 4
 _WORK_ROWS = 5  # w1, v1, known part of the step equation, N guess, N new
-_NO_BAND = np.zeros((1, 1), order="F")
+_NO_BAND = np.zeros((1, 1))
 # the kernel's outcome of a step
 _CONVERGED, _FORCE_NOT_CONVERGED, _NEWTON_DIVERGED, _NEWTON_NOT_CONVERGED, _NOT_FINITE = range(5)
 
 
 @numba.njit(cache=True)
 def _band_product(band, kl, ku, x, y, scale):
-    """``y += scale A x`` for ``A`` in LAPACK band storage ``band[ku + i - j, j] = a_ij``."""
+    """``y += scale A x`` for ``A`` in row band storage ``band[j, ku + i - j] = a_ij``."""
     n = x.size
     for j in range(n):
         xj = scale * x[j]
         for i in range(max(0, j - ku), min(n, j + kl + 1)):
-            y[i] += band[ku + i - j, j] * xj
+            y[i] += band[j, ku + i - j] * xj
 
 
 @numba.njit(cache=True)
 def _band_solve(lu, piv, inverse_diagonal, kl, ku, b):
-    """``b = M^-1 b`` from ``dgbtrf``'s factors (0-based pivots), as ``dgbtrs``.
+    """``b = M^-1 b`` from ``dgbtrf``'s factors (``lu``: their row storage, 0-based pivots).
 
     ``inverse_diagonal`` holds ``1 / U_jj``: a division per row would be the
     longest link of the back substitution's dependency chain.
@@ -559,12 +565,12 @@ def _band_solve(lu, piv, inverse_diagonal, kl, ku, b):
             b[j], b[swap] = b[swap], b[j]
         bj = b[j]
         for i in range(1, min(kl, n - 1 - j) + 1):
-            b[j + i] -= lu[diagonal + i, j] * bj
+            b[j + i] -= lu[j, diagonal + i] * bj
     for j in range(n - 1, -1, -1):
         b[j] *= inverse_diagonal[j]
         bj = b[j]
         for i in range(max(0, j - diagonal), j):
-            b[i] -= lu[diagonal + i - j, j] * bj
+            b[i] -= lu[j, diagonal + i - j] * bj
 
 
 @numba.njit(cache=True)
@@ -575,7 +581,7 @@ def _stretching_scalar(layout, coefficients, quadratic, w):
     for j in range(n):
         column = 0.0
         for i in range(max(0, j - ku), min(n, j + kl + 1)):
-            column += quadratic[ku + i - j, j] * w[i]
+            column += quadratic[j, ku + i - j] * w[i]
         total += column * w[j]
     return coefficients[_STRETCHING_K] * total
 

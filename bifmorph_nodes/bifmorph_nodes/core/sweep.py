@@ -578,23 +578,27 @@ class SweepScheduler:
         self._dwell = _Dwell(a, duration, start=self._time)
 
     def _record(self, t: float, w: float, slope: float) -> _Dwell | None:
-        """Store a sample of the running dwell; returns the dwell once complete."""
+        """Store a sample of the running dwell; returns the dwell once complete.
+
+        The window is complete when it spans ``duration`` from its own first
+        sample, not from when the gains were sent: samples answered with the
+        previous gains never arrive here (the scheduler node holds them back),
+        so a controller slow to take new gains would otherwise leave a window
+        of a few samples.
+        """
         dwell = self._dwell
         if dwell.start is None:
             dwell.start = t
-        elapsed = t - dwell.start
-        if elapsed < self.config.settle:
+        if t - dwell.start < self.config.settle:
             return None
         if dwell.times and self._period and t - dwell.times[-1] > 1.5 * self._period:
             # samples were lost: the window must be uniform, so start it again here
             for column in (dwell.times, dwell.w, dwell.slope):
                 column.clear()
-            dwell.start = t - self.config.settle
-            elapsed = self.config.settle
         dwell.times.append(t)
         dwell.w.append(w)
         dwell.slope.append(slope)
-        if elapsed < self.config.settle + dwell.duration:
+        if t - dwell.times[0] < dwell.duration:
             return None
         self._dwell = None
         return dwell
