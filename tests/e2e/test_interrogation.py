@@ -1,11 +1,13 @@
 """End to end: the whole node set as separate processes, talking over DDS.
 
-Three interrogations run once per test session, concurrently on their own
-ROS domains (the lockstep loop is latency-bound, so two cores serve two
-loops): the healthy panel over five b values, 10 % one-section stiffness
-loss at x = 1/2, and 10 % at x = 1/4. Every assertion compares with
-independent numbers: the core's eigenvalue prediction for the same sampled
-loop, and the damage that was put into the plant.
+Three interrogations run once per test session, one after the other, each
+on its own ROS domain: the healthy panel over five b values, 10 % one-section
+stiffness loss at x = 1/2, and 10 % at x = 1/4. (Run concurrently, three
+loops and their schedulers and detectors overcommit the two cores here: a
+plant then waits over its 1 s command timeout now and then and goes SAFE,
+which is the right answer of the plant and the wrong test of the sweep.)
+Every assertion compares with independent numbers: the core's eigenvalue
+prediction for the same sampled loop, and the damage put into the plant.
 
 The control period is 0.001 (not the default 0.0005) to halve the samples
 per time unit; the predictions are for that same sampled loop.
@@ -13,7 +15,6 @@ per time unit; the predictions are for that same sampled loop.
 from __future__ import annotations
 
 import math
-import threading
 
 import pytest
 
@@ -42,7 +43,7 @@ pytestmark = [pytest.mark.timeout(900), pytest.mark.slow]
 
 @pytest.fixture(scope="session")
 def interrogations(tmp_path_factory, ros_domain_pool):
-    """Run the three scenarios concurrently; returns {name: (SessionResult, run_dir)}."""
+    """Run the three scenarios in turn; returns {name: (SessionResult, run_dir)}."""
     results = {}
     errors = []
 
@@ -58,19 +59,12 @@ def interrogations(tmp_path_factory, ros_domain_pool):
                     "recorder.exclude": SAMPLE_TOPICS},
                 without=("monitor",), output_dir=run_dir, timeout=800,
                 domain_id=domain_id, progress=lambda m: None), run_dir)
-        except Exception as error:  # reported by the tests, not lost in the thread
+        except Exception as error:  # reported by the tests
             errors.append(f"{name}: {error!r}")
 
-    threads = []
     for (name, (scenario, b_values)), domain_id in zip(RUNS.items(), ros_domain_pool(3),
                                                          strict=True):
-        run_dir = tmp_path_factory.mktemp(name)
-        threads.append(threading.Thread(target=run, args=(name, scenario, b_values,
-                                                          domain_id, run_dir)))
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
+        run(name, scenario, b_values, domain_id, tmp_path_factory.mktemp(name))
     assert not errors, errors
     return results
 
