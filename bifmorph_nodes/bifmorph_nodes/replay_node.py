@@ -11,7 +11,9 @@ synthesized, and the replay warns if another node already publishes
 ``/clock`` (replay into a graph without a live plant). A replay thread does
 the timing, after ``wait_for_subscribers`` subscribers have matched each
 topic and ``delay`` seconds; the node exits when the bag is done unless
-``loop`` is set.
+``loop`` is set, once every reliable subscriber has acknowledged what it was
+sent (at most ``ACK_TIMEOUT``): a process that exits right after its last
+publish loses the messages its subscribers had not matched yet.
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from . import topics
@@ -33,6 +36,8 @@ from .recorder_node import message_class
 
 #: Seconds between looks at the publishers' subscription counts before starting.
 SUBSCRIBER_POLL_INTERVAL = 0.01
+#: Wall seconds the finished replay waits for its reliable subscribers' acknowledgements.
+ACK_TIMEOUT = 5.0
 
 PARAMETERS = (
     ParameterSpec("bag", "", "bag directory or .mcap file to replay", read_only=True),
@@ -140,7 +145,14 @@ class ReplayNode(Node):
             self.get_logger().error(f"replay stopped: {error}")
         finally:
             if not self._stop.is_set():
+                self._wait_for_acknowledgements()
                 self.context.try_shutdown()  # ends the spin: the node exits
+
+    def _wait_for_acknowledgements(self) -> None:
+        for name, publisher in self._topic_publishers.items():
+            if not publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT)):
+                self.get_logger().warning(f"{name}: not every subscriber acknowledged the "
+                                          f"replayed messages within {ACK_TIMEOUT:g} s")
 
     def _wait_for_subscribers(self, count: int) -> None:
         waiting = list(self._topic_publishers.values())
