@@ -45,6 +45,11 @@ PANEL_B = tuple(np.linspace(-10.0, 2.0, 5))
 def test_observation_from_interval():
     obs = BoundaryObservation.from_interval(-3.0, 1.0, -3.196, -2.804, 0.95)
     assert obs.sigma == pytest.approx(0.1, rel=1e-3)
+    # a confidence an ulp below 1 (a sweep's sign probabilities reach it): z ~ 8.3,
+    # not the infinity of ppf(0.5 + c / 2) rounded to ppf(1)
+    near_one = BoundaryObservation.from_interval(-3.0, 1.0, -3.196, -2.804,
+                                                 math.nextafter(1.0, 0.0))
+    assert 0.392 / (2 * 8.3) < near_one.sigma < 0.392 / (2 * 8.0)
 
 
 def test_lsq_recovers_stiffness_exactly_from_noise_free_points():

@@ -154,7 +154,9 @@ class BoundaryObservation:
         lower, upper = require_real("a_lower", lower), require_real("a_upper", upper)
         if not upper > lower:
             raise ParameterError(f"a_upper must exceed a_lower, got [{lower:g}, {upper:g}]")
-        z = stats.norm.ppf(0.5 + confidence / 2)
+        # from the tail: 0.5 + confidence / 2 rounds to 1 (z = inf, sigma = 0) for a
+        # confidence within an ulp of 1, which a sweep's sign probabilities reach
+        z = stats.norm.isf((1.0 - confidence) / 2)
         return cls(a=a, b=b, sigma=(upper - lower) / (2 * z), **extra)
 
 
