@@ -139,7 +139,8 @@ class PlantNode(Node):
         self._build_plant(cfg["panel"])
         self._state = PlantStatus.STATE_RUNNING
         self._fault = ""
-        self._counts = {"late": 0, "stale": 0, "rejected": 0, "repeats": 0, "repeated_step": -1}
+        self._counts = {"late": 0, "stale": 0, "rejected": 0, "repeats": 0}
+        self._repeated_step = -1  # the last sample said again (its warning is logged)
         self._force = 0.0
         self._answered = True  # real time: did the command for the last sample arrive?
         self._last_command_wall = time.monotonic()
@@ -329,8 +330,8 @@ class PlantNode(Node):
             self._set_state(PlantStatus.STATE_SAFE, reason)
             self._safe_timer = self.create_timer(1.0 / self._cfg["safe_rate"], self._on_safe_tick)
         elif waited > SAMPLE_REPEAT:  # the sample or its answer may be lost: say it again
-            if self._counts["repeated_step"] != self._plant.step:
-                self._counts["repeated_step"] = self._plant.step
+            if self._repeated_step != self._plant.step:  # say why once per sample
+                self._repeated_step = self._plant.step
                 self.get_logger().warning(
                     f"no answer to sample {self._plant.step} in {waited:.2f} s: repeating it "
                     f"every {WATCHDOG_PERIOD:g} s until the command timeout")

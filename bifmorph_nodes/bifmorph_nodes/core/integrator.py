@@ -277,21 +277,20 @@ class _TrapezoidalIntegrator:
         steps = require_int("steps", steps, minimum=0)
         if self.status != "running":
             raise RuntimeError("Attempt to step on a failed or finished solver.")
-        if not math.isinf(self.t_bound):
+        bounded = not math.isinf(self.t_bound)
+        if bounded:
             steps = min(steps, math.ceil((self.t_bound - self.t) / self.step_size - 1e-9))
         while steps > 0:
             code, done, detail = self._kernel(steps)
-            self._steps_since_reset += done
             steps -= done
             if code != _CONVERGED:  # stale iteration matrix? refresh once at w0 and retry
                 self._refresh_jacobian()
                 code, done, detail = self._kernel(1)
-                self._steps_since_reset += done
                 steps -= done
                 if code != _CONVERGED:
                     self.status, self.message = "failed", self._failure(code, detail)
                     return self.message
-        if self.t >= self.t_bound - 1e-9 * self.step_size:
+        if bounded and self.t >= self.t_bound - 1e-9 * self.step_size:
             self.status, self.message = "finished", "The solver successfully reached t_bound."
         return None
 
@@ -340,11 +339,14 @@ class _TrapezoidalIntegrator:
     # -- machinery -----------------------------------------------------------------
 
     def _kernel(self, steps: int) -> tuple[int, int, float]:
-        return _trapezoid_steps(steps, self._layout, self._coefficients, self._lu_rows, self._piv,
-                                self._stiffness_band, self._velocity_band,
-                                self._quadratic_band, self._tension_band, self._output,
-                                self._output_velocity, self._vectors, self._w, self._v,
-                                self._phi, self._forces, self._work, self._counts)
+        """Up to ``steps`` steps in the compiled kernel: ``(outcome, steps taken, detail)``."""
+        code, done, detail = _trapezoid_steps(
+            steps, self._layout, self._coefficients, self._lu_rows, self._piv,
+            self._stiffness_band, self._velocity_band, self._quadratic_band, self._tension_band,
+            self._output, self._output_velocity, self._vectors, self._w, self._v, self._phi,
+            self._forces, self._work, self._counts)
+        self._steps_since_reset += done
+        return code, done, detail
 
     def _failure(self, code: int, detail: float) -> str:
         t = self.t
@@ -660,8 +662,9 @@ def _trapezoid_steps(steps, layout, coefficients, lu, piv, stiffness, velocity, 
     w1, x, known, guess, new = work[0], work[1], work[2], work[3], work[4]
     for taken in range(steps):
         # explicit end and the known part of the implicit end: v0 + h/2 (...)
+        force_scale = forces[0] if has_law else 1.0  # h/2 B f0, or the held h B f
         for i in range(n):
-            known[i] = vectors[_FORCE_INPUT, i] * (forces[0] if has_law else 1.0)
+            known[i] = vectors[_FORCE_INPUT, i] * force_scale
         if stretching:
             for i in range(n):
                 known[i] += phi[0, i]
