@@ -4,22 +4,26 @@ Subscribes to ``sensor/sample``, answers every new sample with one
 ``actuator/command`` stamped with the step it answers, and takes its gains
 from ``controller/gains`` (latched, so a restarted controller resumes with
 the current gains). Parameters give the initial gains and the safety limits.
+Samples come in and commands go out as serialized bytes (:mod:`.wire`); a
+sample whose bytes are not a ``SensorSample`` is counted and not answered.
 """
 from __future__ import annotations
 
 import math
+import struct
 
 from rclpy.node import Node
 
 from bifmorph_msgs.msg import ActuatorCommand, FeedbackGains, SensorSample
 
 from . import topics
-from .conversions import command_to_msg, law_from_gains
+from .conversions import command_to_wire, law_from_gains
 from .core.controller import FeedbackController
 from .core.feedback import FeedbackLaw
 from .core.validation import ParameterError, require_range
 from .node_main import run_node
 from .parameters import ParameterSpec, ParameterTable
+from .wire import SAMPLE
 
 #: Hard |w| at the sensor above which the controller commands zero force
 #: (W/h; NOTES.md: the designed subcritical limit cycle is ~0.1).
@@ -57,11 +61,14 @@ class ControllerNode(Node):
         self._parameter_table = ParameterTable(self, PARAMETERS, _config, self._apply_parameters)
         law, enabled, limit = self._parameter_table.config
         self._controller = FeedbackController(law, enabled=enabled, displacement_limit=limit)
-        self._command = ActuatorCommand()
         self._publisher = self.create_publisher(ActuatorCommand, topics.COMMAND, topics.LOOP_QOS)
-        self.create_subscription(SensorSample, topics.SENSOR, self._on_sample, topics.LOOP_QOS)
+        # the loop's two topics go serialized: rclpy's message conversion costs more than
+        # the answer (wire.py)
+        self.create_subscription(SensorSample, topics.SENSOR, self._on_sample, topics.LOOP_QOS,
+                                 raw=True)
         self.create_subscription(FeedbackGains, topics.GAINS, self._on_gains, topics.LATCHED_QOS)
         self._warned_rejected = False
+        self._malformed_samples = 0
         self.get_logger().info(
             f"controller ready: a={law.a:g} b={law.b:g} beta={law.beta:g} gamma={law.gamma:g} "
             f"force_limit={law.force_limit:g} |w| limit={limit:g}")
@@ -82,23 +89,27 @@ class ControllerNode(Node):
             self.get_logger().error(f"gains #{msg.sequence} rejected, keeping the previous "
                                     f"gains: {error}")
 
-    def _on_sample(self, msg: SensorSample) -> None:
-        command = self._controller.answer(msg.step, msg.displacement, msg.slope)
+    def _on_sample(self, data: bytes) -> None:
+        try:
+            header, sample = SAMPLE.decode(data)
+        except struct.error:  # not a SensorSample's bytes: nothing to answer
+            self._malformed_samples += 1
+            return
+        command = self._controller.answer(sample.step, sample.displacement, sample.slope)
         if command is None:
             return
         if self._controller.rejected_samples and not self._warned_rejected:
             self._warned_rejected = True
             self.get_logger().warning(
-                f"non-finite sample at step {msg.step} (w={msg.displacement}, "
-                f"w'={msg.slope}): commanding zero force; further ones are only counted")
-        out = command_to_msg(command, self._command)
-        out.header.stamp = msg.header.stamp
-        out.header.frame_id = msg.header.frame_id
-        self._publisher.publish(out)
+                f"non-finite sample at step {sample.step} (w={sample.displacement}, "
+                f"w'={sample.slope}): commanding zero force; further ones are only counted")
+        # the answer carries the sample's header: its stamp and frame
+        self._publisher.publish(command_to_wire(command, header))
 
     def destroy_node(self):
         c = self._controller
-        self.get_logger().info(f"controller stopping: {c.rejected_samples} non-finite samples, "
+        self.get_logger().info(f"controller stopping: {self._malformed_samples} malformed and "
+                               f"{c.rejected_samples} non-finite samples, "
                                f"{c.stale_samples} stale samples, {c.limit_cuts} limit cuts, "
                                f"{c.late_gains} gains that arrived after their step")
         return super().destroy_node()

@@ -7,15 +7,16 @@ from __future__ import annotations
 
 import math
 
-from bifmorph_msgs.msg import ActuatorCommand, FeedbackGains
 from bifmorph_msgs.msg import BoundaryPoint as BoundaryPointMsg
 from bifmorph_msgs.msg import DamageEstimate as DamageEstimateMsg
 from bifmorph_msgs.msg import DamageRegion as DamageRegionMsg
+from bifmorph_msgs.msg import FeedbackGains
 
 from .core.controller import ForceCommand
 from .core.feedback import FeedbackLaw
 from .core.identification import METHOD_MODEL_LESS
 from .core.panel import DamageRegion
+from .wire import COMMAND
 
 
 def force_limit_from_msg(value: float) -> float:
@@ -46,18 +47,16 @@ def gains_to_msg(law: FeedbackLaw, *, enabled: bool, sequence: int, kick_force: 
     return msg
 
 
-def command_to_msg(command: ForceCommand, msg: ActuatorCommand | None = None) -> ActuatorCommand:
-    """Fill an ``ActuatorCommand`` from the controller's answer (header left to the caller)."""
-    msg = msg if msg is not None else ActuatorCommand()
-    msg.step = command.step
-    msg.force = command.force
-    msg.requested_force = command.requested_force
-    msg.saturated = command.saturated
+def command_to_wire(command: ForceCommand, header: bytes) -> bytes:
+    """The serialized ``ActuatorCommand`` of the controller's answer (:mod:`.wire`).
+
+    ``header``: a header's bytes from :meth:`.wire.HeaderedFormat.header` or
+    ``decode`` (the answered sample's).
+    """
     law = command.law
-    msg.a, msg.b, msg.beta, msg.gamma = law.a, law.b, law.beta, law.gamma
-    msg.gains_sequence = command.gains_sequence
-    msg.law = int(command.source)
-    return msg
+    return COMMAND.encode(header, command.step, command.force, command.requested_force,
+                          command.saturated, law.a, law.b, law.beta, law.gamma,
+                          command.gains_sequence, int(command.source))
 
 
 def damage_regions_from_msgs(msgs) -> tuple[DamageRegion, ...]:

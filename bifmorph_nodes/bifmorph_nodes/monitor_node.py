@@ -27,9 +27,11 @@ message). That gives each topic's raw fields, not the views below.
 Cost: the two high-rate topics (samples and commands, ~1500-3000 per second
 each) are not executor callbacks. A second node, which no executor spins,
 holds their best-effort subscriptions. A wall-clock timer drains them every
-``flush_period`` and sends each batch as columns. Measured here: ~30 us per
-message taken this way, against ~150 us per message through an executor
-callback. On shutdown the node logs its own cost per message.
+``flush_period``, as bytes unpacked by :mod:`.wire` (rclpy's conversion to a
+message object costs ~9 us each), and sends each batch as columns.
+Measured here: ~30 us per message taken this way (before the bytes), against
+~150 us per message through an executor callback. On shutdown the node logs
+its own cost per message.
 """
 from __future__ import annotations
 
@@ -74,6 +76,7 @@ from .rerun_views import (
     close_recording,
     open_recording,
 )
+from .wire import COMMAND, SAMPLE
 
 #: Subscriptions of the high-rate taps: best effort (the monitor never makes
 #: the plant or controller resend) and deep enough for 0.3 s at 3000 Hz.
@@ -303,8 +306,8 @@ class MonitorNode(Node):
         self._tap_handlers = []
         for msg_class, topic, handler in ((SensorSample, topics.SENSOR, self._on_sample),
                                           (ActuatorCommand, topics.COMMAND, self._on_command)):
-            subscription = self._taps.create_subscription(
-                msg_class, self.resolve_topic_name(topic), lambda msg: None, TAP_QOS)
+            subscription = self._taps.create_subscription(  # taken as bytes: wire.py
+                msg_class, self.resolve_topic_name(topic), lambda msg: None, TAP_QOS, raw=True)
             self._tap_handlers.append((subscription, topic, handler))
         self.create_timer(cfg.flush_period, self._guarded("monitor", self._drain, count=False))
         self.create_timer(cfg.portrait_period,
@@ -364,7 +367,7 @@ class MonitorNode(Node):
             with subscription.handle:
                 for _ in range(TAP_QOS.depth):
                     try:
-                        taken = subscription.handle.take_message(subscription.msg_type, False)
+                        taken = subscription.handle.take_message(subscription.msg_type, True)
                     except Exception as error:  # noqa: BLE001 - see _chain_interrupt
                         self._problem_or_interrupt(topic, error)
                         break
@@ -403,12 +406,14 @@ class MonitorNode(Node):
                 self.views.damaged_fit(request.sim_time, result, request.label)
 
     # - messages -
-    def _on_sample(self, msg: SensorSample) -> None:
-        self.views.sensor_sample(msg.step, msg.sim_time, msg.displacement, msg.slope,
-                                 msg.control_period)
+    def _on_sample(self, data: bytes) -> None:
+        _, sample = SAMPLE.decode(data)
+        self.views.sensor_sample(sample.step, sample.sim_time, sample.displacement, sample.slope,
+                                 sample.control_period)
 
-    def _on_command(self, msg: ActuatorCommand) -> None:
-        self.views.actuator_command(msg.step, msg.force, stamp_seconds(msg.header))
+    def _on_command(self, data: bytes) -> None:
+        header, command = COMMAND.decode(data)
+        self.views.actuator_command(command.step, command.force, COMMAND.stamp_seconds(header))
 
     def _on_gains(self, msg: FeedbackGains) -> None:
         self.views.gains(self.views.clock.from_stamp(stamp_seconds(msg.header)), a=msg.a,

@@ -20,11 +20,16 @@ Modes:
 Any ``|w|`` on the panel above ``hard_displacement_limit`` trips the plant:
 force cut for good (until ``reset`` via the damage-scenario service), fault
 published. A rig driver replaces this node by publishing and subscribing the
-same topics.
+same topics. ``sensor/sample`` goes out and ``actuator/command`` comes in as
+serialized bytes (:mod:`.wire`): the same bytes on the wire as typed
+messages, without rclpy's per-message conversion, which cost more than the
+step. A command whose bytes are not an ``ActuatorCommand`` is counted as
+rejected and left unanswered (the watchdog says the sample again).
 """
 from __future__ import annotations
 
 import math
+import struct
 import time
 
 from builtin_interfaces.msg import Time
@@ -42,6 +47,7 @@ from .core.validation import ParameterError, require_choice, require_range
 from .node_main import run_node
 from .panel_parameters import panel_parameter_specs, panel_parameters
 from .parameters import ParameterSpec, ParameterTable
+from .wire import COMMAND, SAMPLE
 
 #: Default control period h: the sampled boundary lies 0.37 % from the
 #: continuous one (h = 0.001: 1.33 %, twice as fast; h = 0.002: 8.7 %).
@@ -122,10 +128,15 @@ def _config(values: dict) -> dict:
     return {**values, "panel": params}
 
 
-def sim_time_msg(tau: float) -> Time:
-    """ROS time for nondimensional time ``tau`` (1 s per unit)."""
+def sim_time_parts(tau: float) -> tuple[int, int]:
+    """``(sec, nanosec)`` of the ROS time of nondimensional time ``tau`` (1 s per unit)."""
     sec = math.floor(tau)
-    return Time(sec=int(sec), nanosec=min(int(round((tau - sec) * 1e9)), 999_999_999))
+    return int(sec), min(int(round((tau - sec) * 1e9)), 999_999_999)
+
+
+def set_sim_time(stamp: Time, tau: float) -> None:
+    """Set ``stamp`` to the ROS time of nondimensional time ``tau``."""
+    stamp.sec, stamp.nanosec = sim_time_parts(tau)
 
 
 class PlantNode(Node):
@@ -145,18 +156,21 @@ class PlantNode(Node):
         self._answered = True  # real time: did the command for the last sample arrive?
         self._last_command_wall = time.monotonic()
         self._started = False
-        self._sample_msg = SensorSample()
+        self._sample = b""  # the last sample's bytes, said again by the watchdog
         self._clock_msg = Clock()
+        self._real_time = cfg["mode"] == "real_time"
 
         self._sample_pub = self.create_publisher(SensorSample, topics.SENSOR, topics.LOOP_QOS)
-        self._clock_pub = self.create_publisher(Clock, topics.CLOCK, 10)
+        self._clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.MONITOR_QOS)
         self._shape_pub = self.create_publisher(DeflectionShape, topics.SHAPE, topics.MONITOR_QOS)
         self._status_pub = self.create_publisher(PlantStatus, topics.PLANT_STATUS,
                                                  topics.LATCHED_QOS)
+        # the loop's two topics go serialized: rclpy's message conversion costs more than
+        # the step (wire.py)
         self.create_subscription(ActuatorCommand, topics.COMMAND, self._on_command,
-                                 topics.LOOP_QOS)
+                                 topics.LOOP_QOS, raw=True)
         self.create_service(SetDamageScenario, topics.SET_DAMAGE_SCENARIO, self._on_set_scenario)
-        if cfg["mode"] == "real_time":
+        if self._real_time:
             period = cfg["control_period"] / cfg["real_time_factor"]
             self._tick = self.create_timer(period, self._on_real_time_tick)
         else:
@@ -231,16 +245,21 @@ class PlantNode(Node):
         self._publish_sample()
         self._publish_status()
 
-    def _on_command(self, msg: ActuatorCommand) -> None:
-        if msg.step != self._plant.step:
+    def _on_command(self, data: bytes) -> None:
+        try:
+            _, command = COMMAND.decode(data)
+        except struct.error:  # not an ActuatorCommand's bytes: no answer to this sample
+            self._counts["rejected"] += 1
+            return
+        if command.step != self._plant.step:
             self._counts["stale"] += 1
             return
-        force = msg.force
+        force = command.force
         if not math.isfinite(force):
             self._counts["rejected"] += 1
             force = 0.0
         self._last_command_wall = time.monotonic()
-        if self._cfg["mode"] == "real_time":
+        if self._real_time:
             self._force, self._answered = force, True
             return
         if self._state == PlantStatus.STATE_SAFE:
@@ -262,29 +281,26 @@ class PlantNode(Node):
         self._publish_sample()
 
     def _publish_sample(self) -> None:
-        plant, msg = self._plant, self._sample_msg
+        # the loop's critical path: the controller waits for this message, so the
+        # side streams go out after it
+        plant = self._plant
+        k, t = plant.step, plant.time
         y1, y2 = plant.read()
-        stamp = sim_time_msg(plant.time)
-        msg.header.stamp = stamp
-        msg.step = plant.step
-        msg.sim_time = plant.time
-        msg.displacement, msg.slope = y1, y2
-        msg.sensor_location = self._panel.params.sensor_location
-        msg.control_period = plant.period
-        self._sample_pub.publish(msg)
-        k = plant.step
+        self._sample = SAMPLE.encode(SAMPLE.header(*sim_time_parts(t)), k, t, y1, y2,
+                                     self._panel.params.sensor_location, plant.period)
+        self._sample_pub.publish(self._sample)
         if k % self._cfg["clock_decimation"] == 0:
-            self._clock_msg.clock = stamp
+            set_sim_time(self._clock_msg.clock, t)
             self._clock_pub.publish(self._clock_msg)
         if k % self._shape_every == 0:
-            self._publish_shape(stamp)
+            self._publish_shape()
         if k % self._status_every == 0:
             self._publish_status()
 
-    def _publish_shape(self, stamp) -> None:
+    def _publish_shape(self) -> None:
         plant = self._plant
         msg = DeflectionShape()
-        msg.header.stamp = stamp
+        set_sim_time(msg.header.stamp, plant.time)
         msg.step, msg.sim_time = plant.step, plant.time
         msg.x = self._panel.node_positions.tolist()
         msg.w = self._panel.deflection(plant.state).tolist()
@@ -294,14 +310,14 @@ class PlantNode(Node):
     def _publish_status(self) -> None:
         plant = self._plant
         msg = PlantStatus(state=self._state, step=plant.step, sim_time=plant.time,
-                          mode=PlantStatus.MODE_REAL_TIME if self._cfg["mode"] == "real_time"
+                          mode=PlantStatus.MODE_REAL_TIME if self._real_time
                           else PlantStatus.MODE_LOCKSTEP,
                           late_commands=self._counts["late"],
                           stale_commands=self._counts["stale"],
                           rejected_commands=self._counts["rejected"],
                           max_abs_displacement=plant.max_abs_displacement,
                           fault=self._fault, scenario=self._cfg["scenario"])
-        msg.header.stamp = sim_time_msg(plant.time)
+        set_sim_time(msg.header.stamp, plant.time)
         self._status_pub.publish(msg)
 
     # -- faults ------------------------------------------------------------------------
@@ -336,7 +352,7 @@ class PlantNode(Node):
                     f"no answer to sample {self._plant.step} in {waited:.2f} s: repeating it "
                     f"every {WATCHDOG_PERIOD:g} s until the command timeout")
             self._counts["repeats"] += 1
-            self._sample_pub.publish(self._sample_msg)
+            self._sample_pub.publish(self._sample)
 
     def _on_safe_tick(self) -> None:
         self._advance(0.0)

@@ -27,8 +27,11 @@ SET_DAMAGE_SCENARIO = "plant/set_damage_scenario"
 #: The sample/command loop: reliable, because in lockstep a lost message
 #: stalls the plant until its timeout. The deep history is for the observers
 #: that are not in the loop (scheduler, recorder): a starved one catches up
-#: instead of losing samples, which would cut its analysis windows.
-LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+#: instead of losing samples, which would cut its analysis windows. A
+#: reliable writer forgets what its history no longer holds, so the depth is
+#: how far an observer may lag: 10,000 is 2.5 s of a 4000 steps/s loop (at
+#: 1000 the recorder lost commands at that rate on two busy cores).
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
@@ -45,7 +48,11 @@ BOUNDARY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-#: Monitoring streams (shape, status): losing one is harmless.
-MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+#: Monitoring streams (the deflection shape, ``/clock``; the monitor's status
+#: readers): volatile, so a late joiner gets nothing stale. The depth is how
+#: far the recorder may lag before the writer forgets a message: at 10 it lost
+#: ``/clock`` and shapes behind a 4000 steps/s loop; 100 is 0.25 s of ``/clock``
+#: (one per 10 samples), 1 s of shapes.
+MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)

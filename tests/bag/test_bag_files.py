@@ -93,6 +93,20 @@ def test_counter_counts_gaps_of_one_publisher_only():
     for sequence in (1, 7, 2, 8):
         several.observe(sequence)
     assert several.dropped == 0
+    several.lost(3)  # with several publishers only the middleware's events count
+    assert several.dropped == 3
+
+
+def test_losses_before_the_first_message_are_not_the_recordings():
+    # a latched writer of depth 1 replaces its sample while a new subscription
+    # matches: the middleware reports it lost before anything was received
+    counter = TopicCounter()
+    counter.lost(1)
+    counter.observe(30)
+    counter.observe(31)
+    assert counter.dropped == 0
+    counter.lost(2)
+    assert counter.dropped == 2
 
 
 # -- writer -> readers ------------------------------------------------------------------

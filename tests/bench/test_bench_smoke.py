@@ -81,7 +81,8 @@ def test_ros_loop_and_pingpong_measure_a_running_loop(tmp_path):
     # status carries step k at sim_time k h: the two slopes differ by exactly h
     assert loop["tau_per_second"] / loop["steps_per_second"] == pytest.approx(CONTROL_PERIOD,
                                                                               rel=1e-6)
-    pingpong = measure_pingpong(tmp_path, warmup=0.3, duration=1.0)
-    assert pingpong["round_trips"] > 50
-    assert pingpong["round_trips_per_second"] == pytest.approx(
-        pingpong["round_trips"] / pingpong["seconds"])
+    for wire in ("messages", "serialized"):  # the baseline and the like-for-like one
+        pingpong = measure_pingpong(tmp_path, warmup=0.3, duration=1.0, wire=wire)
+        assert pingpong["round_trips"] > 50
+        assert pingpong["round_trips_per_second"] == pytest.approx(
+            pingpong["round_trips"] / pingpong["seconds"])

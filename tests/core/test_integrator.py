@@ -254,6 +254,26 @@ def test_a_failed_attempt_leaves_the_state_for_the_refreshed_retry(panel80):
     fresh = HeldForceIntegrator(panel80, 0.01, before)
     assert fresh.step() is None and fresh.njev == 1
     np.testing.assert_allclose(solver.y, fresh.y, rtol=0, atol=1e-12 * np.abs(fresh.y).max())
+    assert solver.peak_displacement() == pytest.approx(fresh.peak_displacement(), rel=1e-12)
+
+
+def test_outputs_and_peak_are_those_of_the_state_after_every_call(panel80):
+    # the kernel computes them with the step; here they come from y and C directly,
+    # for the panel (outputs of w) and the SDOF (its second output is x', a velocity)
+    sdof = SdofModel(SdofParameters())
+    for plant, state in ((panel80, panel80.first_mode_state(0.3)),
+                         (sdof, np.array([0.2, -1.5]))):
+        solver = HeldForceIntegrator(plant, 0.002, state, force=0.7)
+        n = plant.dof
+        for steps in (0, 1, 7):
+            assert solver.advance(steps) is None
+            y = solver.y
+            expected = plant.output_matrix_state() @ y
+            assert solver.outputs() == pytest.approx(tuple(expected), rel=1e-12, abs=1e-15)
+            assert solver.peak_displacement() == np.abs(y[:n]).max()
+        solver.reset(-state)
+        assert solver.outputs() == pytest.approx(tuple(plant.output_matrix_state() @ -state))
+        assert solver.peak_displacement() == np.abs(state[:n]).max()
 
 
 @pytest.mark.parametrize("offset", [-4.0, 4.0])

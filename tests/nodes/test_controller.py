@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 
+from rclpy.serialization import serialize_message
+
 from bifmorph_msgs.msg import ActuatorCommand, FeedbackGains, SensorSample
 from bifmorph_nodes import topics
 
@@ -71,6 +73,10 @@ def test_controller_parameters_messages_limits_and_sigint(node_process, probe):
         assert (rejected.step, rejected.force, rejected.law) == (
             step, 0.0, ActuatorCommand.LAW_REJECTED_INPUT)
 
+    # bytes too short for a SensorSample (the controller takes the topic serialized) are
+    # counted, not answered
+    samples.publish(serialize_message(sample(7, 0.01))[:40])
+
     # an old or repeated sample is not answered (it would be f = a w, LAW_FEEDBACK)
     samples.publish(sample(3, 0.01))
     samples.publish(sample(6, 0.01))
@@ -94,6 +100,7 @@ def test_controller_parameters_messages_limits_and_sigint(node_process, probe):
 
     assert controller.running
     assert controller.interrupt(timeout=2.0) == 0
+    assert "controller stopping: 1 malformed and 3 non-finite samples" in controller.log()
 
 
 def test_controller_refuses_bad_start_up_parameters(ros_domain_id):

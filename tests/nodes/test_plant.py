@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 
 from bifmorph_msgs.msg import ActuatorCommand, PlantStatus, SensorSample
 from bifmorph_nodes import topics
@@ -85,8 +86,10 @@ def test_plant_parameters_stale_and_non_finite_commands_and_sigint(node_process,
         assert probe.spin_until(lambda: samples[-1].step > cmd.step), f"no sample after {cmd}"
         return samples[-1]
 
-    # a command answering the wrong step is discarded (no new sample) and counted
+    # a command answering the wrong step is discarded (no new sample) and counted, and so
+    # are bytes too short for an ActuatorCommand (the plant takes the topic serialized)
     commands.publish(command(7, 5.0))
+    commands.publish(serialize_message(command(0, 5.0))[:30])
     commands.publish(command(0, math.nan))  # the right step, but not finite: zero force
     assert probe.spin_until(lambda: samples[-1].step >= 1)
     by_step = {s.step: s for s in samples}
@@ -95,7 +98,7 @@ def test_plant_parameters_stale_and_non_finite_commands_and_sigint(node_process,
     answered(command(1, 0.0))
     assert probe.spin_until(lambda: statuses and statuses[-1].step >= 2)
     status = statuses[-1]
-    assert (status.stale_commands, status.rejected_commands) == (1, 1)
+    assert (status.stale_commands, status.rejected_commands) == (1, 2)
     assert status.state == PlantStatus.STATE_RUNNING and status.fault == ""
     assert status.mode == PlantStatus.MODE_LOCKSTEP
 

@@ -35,8 +35,13 @@ class TopicCounter:
         self._last_sequence = sequence
 
     def lost(self, count: int) -> None:
-        """Count messages the middleware reported as lost."""
-        self.lost_events += int(count)
+        """Count messages the middleware reported as lost.
+
+        Before the first message arrives nothing was recorded yet: what a latched
+        topic's writer replaced while the subscription matched is not a loss.
+        """
+        if self.received:
+            self.lost_events += int(count)
 
     @property
     def dropped(self) -> int:

@@ -95,12 +95,10 @@ def _notes(details: dict) -> list[str]:
     if isinstance(loop, dict) and "profile" in loop:
         notes.append("ROS loop, where a step goes (in-process perf_counter profile, one run): "
                      + ros_loop.limit_summary(loop) + ".")
-        other = loop["ratios"].get(ros_loop.OTHER_EXECUTOR_PINGPONG)
-        if other is not None:
-            notes.append(f"ROS loop, tried: the same ping-pong on {loop['other_executor']} "
-                         f"ran {other['median']:.2f}x the one on {loop['executor']} (the "
-                         "executor the nodes use, node_main.run_node); with rclpy the executor,"
-                         " not DDS, bounds the transport.")
+        notes.append("ROS loop: the plant and the controller publish and take the loop's two "
+                     "topics serialized (bifmorph_nodes/wire.py), which the bare rclpy "
+                     "ping-pong does not; the like-for-like row compares with a ping-pong "
+                     "that does.")
     return notes
 
 

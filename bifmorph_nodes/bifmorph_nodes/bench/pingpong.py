@@ -1,15 +1,18 @@
 """Bare rclpy ping-pong of the loop's messages: the transport baseline of the ROS loop bench.
 
 Two processes, like plant and controller, with the same message types,
-field contents, topics and QoS (:data:`topics.LOOP_QOS`) and the same
-executor pattern as :func:`node_main.run_node` had (a ``SingleThreadedExecutor``
-spun with ``spin_once``), but no model, no control law and no side streams::
+field contents, topics and QoS (:data:`topics.LOOP_QOS`) and the executor
+the nodes spin (``spin_once`` in a loop, as :func:`node_main.run_node`), but
+no model, no control law and no side streams::
 
-    python -m bifmorph_nodes.bench.pingpong echo
-    python -m bifmorph_nodes.bench.pingpong ping --warmup 1 --duration 5
+    python -m bifmorph_nodes.bench.pingpong echo --executor events
+    python -m bifmorph_nodes.bench.pingpong ping --executor events --warmup 1 --duration 5
 
-(``--executor events`` on both: rclpy's ``EventsExecutor`` instead, to see
-what a faster executor would give the nodes.)
+``--wire messages`` (default): rclpy's message objects, what a bare rclpy
+program does. ``--wire serialized``: the messages' bytes, published and
+taken as the plant and the controller do (:mod:`..wire`), the like-for-like
+baseline of the nodes. Both sides must use the same ``--executor``; the
+wire formats interoperate.
 
 ``ping`` publishes a ``SensorSample`` with step k and publishes step k+1 as
 soon as the ``ActuatorCommand`` answering k arrives; ``echo`` answers each
@@ -32,40 +35,57 @@ from bifmorph_msgs.msg import ActuatorCommand, SensorSample
 
 from .. import topics
 from ..node_main import SIGNAL_POLL
+from ..wire import COMMAND, SAMPLE
 
 #: Seconds the ping waits for the echo to be matched before it gives up.
 MATCH_TIMEOUT = 20.0
+#: How the messages go: rclpy message objects, or their serialized bytes.
+WIRES = ("messages", "serialized")
+#: The ping's sample fields, and the echo's gain (the benchmark loop's).
+SAMPLE_FIELDS = {"sensor_location": 0.5, "control_period": 0.0005, "displacement": 1e-3,
+                 "slope": 1e-3}
+ECHO_GAIN = -400.0
 
 
 class Echo(Node):
     """Answers every sample with a command carrying its step (the controller's contract)."""
 
-    def __init__(self):
+    def __init__(self, wire: str = "messages"):
         super().__init__("pingpong_echo")
         self._command = ActuatorCommand()
         self._publisher = self.create_publisher(ActuatorCommand, topics.COMMAND, topics.LOOP_QOS)
-        self.create_subscription(SensorSample, topics.SENSOR, self._on_sample, topics.LOOP_QOS)
+        serialized = wire == "serialized"
+        self.create_subscription(SensorSample, topics.SENSOR,
+                                 self._on_bytes if serialized else self._on_sample,
+                                 topics.LOOP_QOS, raw=serialized)
 
     def _on_sample(self, msg: SensorSample) -> None:
         out = self._command
         out.header.stamp = msg.header.stamp
         out.step = msg.step
-        out.force = out.requested_force = -400.0 * msg.displacement
-        out.a = -400.0
+        out.force = out.requested_force = ECHO_GAIN * msg.displacement
+        out.a = ECHO_GAIN
         self._publisher.publish(out)
+
+    def _on_bytes(self, data: bytes) -> None:
+        header, sample = SAMPLE.decode(data)
+        force = ECHO_GAIN * sample.displacement
+        self._publisher.publish(COMMAND.encode(header, sample.step, force, force, False,
+                                               ECHO_GAIN, 0.0, 0.0, 0.0, 0, 0))
 
 
 class Ping(Node):
     """Publishes sample k+1 when the answer to k arrives; counts round trips."""
 
-    def __init__(self):
+    def __init__(self, wire: str = "messages"):
         super().__init__("pingpong_ping")
         self.round_trips = 0
-        self._sample = SensorSample(sensor_location=0.5, control_period=0.0005,
-                                    displacement=1e-3, slope=1e-3)
+        self._serialized = wire == "serialized"
+        self._sample = SensorSample(**SAMPLE_FIELDS)
         self._publisher = self.create_publisher(SensorSample, topics.SENSOR, topics.LOOP_QOS)
-        self.create_subscription(ActuatorCommand, topics.COMMAND, self._on_command,
-                                 topics.LOOP_QOS)
+        self.create_subscription(ActuatorCommand, topics.COMMAND,
+                                 self._on_bytes if self._serialized else self._on_command,
+                                 topics.LOOP_QOS, raw=self._serialized)
 
     def matched(self) -> bool:
         """True once the echo subscribes to samples and publishes commands."""
@@ -74,21 +94,32 @@ class Ping(Node):
 
     def send(self) -> None:
         msg = self._sample
-        msg.step = self.round_trips
-        msg.sim_time = self.round_trips * msg.control_period
-        msg.header.stamp.sec = int(msg.sim_time)
+        step, sim_time = self.round_trips, self.round_trips * msg.control_period
+        if self._serialized:
+            self._publisher.publish(SAMPLE.encode(
+                SAMPLE.header(int(sim_time), 0), step, sim_time, msg.displacement, msg.slope,
+                msg.sensor_location, msg.control_period))
+            return
+        msg.step, msg.sim_time = step, sim_time
+        msg.header.stamp.sec = int(sim_time)
         self._publisher.publish(msg)
 
     def _on_command(self, msg: ActuatorCommand) -> None:
-        if msg.step != self.round_trips:
+        self._answered(msg.step)
+
+    def _on_bytes(self, data: bytes) -> None:
+        self._answered(COMMAND.decode(data)[1].step)
+
+    def _answered(self, step: int) -> None:
+        if step != self.round_trips:
             return
         self.round_trips += 1
         self.send()
 
 
 def make_executor(kind: str):
-    """``single``: the nodes' ``SingleThreadedExecutor``; ``events``: rclpy's C++
-    ``EventsExecutor`` (``rclpy.experimental``, Jazzy), tried as a faster one."""
+    """``single``: rclpy's ``SingleThreadedExecutor``; ``events``: its C++
+    ``EventsExecutor`` (``rclpy.experimental``, Jazzy), the nodes' default."""
     if kind == "events":
         from rclpy.experimental import EventsExecutor
 
@@ -96,10 +127,10 @@ def make_executor(kind: str):
     return SingleThreadedExecutor()
 
 
-def run_echo(executor_kind: str, ros_args: list[str]) -> int:
-    """Answer samples on ``executor_kind`` until SIGINT (both sides always use the same)."""
+def run_echo(executor_kind: str, wire: str, ros_args: list[str]) -> int:
+    """Answer samples on ``executor_kind`` over ``wire`` until SIGINT."""
     rclpy.init(args=["prog", *ros_args])
-    node = Echo()
+    node = Echo(wire)
     executor = make_executor(executor_kind)
     executor.add_node(node)
     try:
@@ -113,10 +144,11 @@ def run_echo(executor_kind: str, ros_args: list[str]) -> int:
     return 0
 
 
-def run_ping(warmup: float, duration: float, executor_kind: str = "single") -> dict:
+def run_ping(warmup: float, duration: float, executor_kind: str = "single",
+             wire: str = "messages") -> dict:
     """Ping until ``warmup + duration`` seconds after the first sample; return the counts."""
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = Ping()
+    node = Ping(wire)
     executor = make_executor(executor_kind)
     executor.add_node(node)
     try:
@@ -149,13 +181,17 @@ def main(argv=None) -> int:
     parser.add_argument("--warmup", type=float, default=1.0, help="seconds not counted")
     parser.add_argument("--duration", type=float, default=5.0, help="seconds counted")
     parser.add_argument("--executor", choices=("single", "events"), default="single",
-                        help="single: as the nodes (default); events: rclpy's EventsExecutor")
+                        help="single: SingleThreadedExecutor (default); events: rclpy's "
+                        "EventsExecutor (the nodes' default)")
+    parser.add_argument("--wire", choices=WIRES, default="messages",
+                        help="messages: rclpy message objects (default); serialized: their "
+                        "bytes, as the plant and the controller send them")
     argv = list(sys.argv[1:] if argv is None else argv)
     split = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
     args = parser.parse_args(argv[:split])
     if args.role == "echo":
-        return run_echo(args.executor, argv[split:])
-    print(json.dumps(run_ping(args.warmup, args.duration, args.executor)), flush=True)
+        return run_echo(args.executor, args.wire, argv[split:])
+    print(json.dumps(run_ping(args.warmup, args.duration, args.executor, args.wire)), flush=True)
     return 0
 
 

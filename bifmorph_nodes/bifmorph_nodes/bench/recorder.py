@@ -8,7 +8,12 @@ with the same loop without it (the baseline: what recording costs the
 loop). The loop is stopped controller first, so the plant's last sample is
 known (its stop line in the log); the bag is then read back
 (:mod:`bag.reader`) and every ``sensor/sample`` step from the first recorded
-one to the plant's last must be there once: a missing step is a drop.
+one to the plant's last must be there: a missing step is a drop, and so is
+a gap in the ``actuator/command`` steps. The plant's repeats of its last
+sample (its watchdog says it again every 50 ms once the stopped controller
+no longer answers) are copies, counted apart against the number the plant
+logs: the last of them may die with the plant's process. The recorder's own
+count (publisher sequence numbers, every topic) is reported beside.
 
 Offline: the messages of that bag, replayed (times shifted) to a fixed
 count, written by :class:`bag.writer.BagWriter` and by the raw
@@ -46,8 +51,12 @@ from .ros_loop import (
     start_loop,
 )
 
-#: The plant's stop line carries its last sample (plant_node.destroy_node).
+#: The plant's stop line carries its last sample and its repeats (plant_node.destroy_node).
 PLANT_LAST_STEP = re.compile(r"plant stopping at t=\S+ \(step (\d+)\)")
+PLANT_REPEATS = re.compile(r"(\d+) samples repeated")
+#: The recorder's closing line carries its own drop count, total and per topic.
+RECORDER_DROPPED = re.compile(r"finished: \d+ messages, (\d+) dropped")
+RECORDER_TOPIC_DROPPED = re.compile(r"(/\S+) \d+ \((\d+) dropped\)")
 #: Seconds between stopping the controller and the plant: the last sample
 #: reaches the recorder, and the plant's 1 s command timeout has not fired.
 STALL_GRACE = 0.4
@@ -85,10 +94,9 @@ def record_loop(log_dir: Path, bag_dir: Path, warmup: float, duration: float) ->
         finally:
             for process in (recorder, plant, controller):
                 process.close()
-    match = PLANT_LAST_STEP.search(plant.log())
-    if match is None:
-        raise RuntimeError(f"the plant did not log its last step:\n{plant.log()[-2000:]}")
-    last_step = int(match.group(1))
+    last_step, plant_repeats, recorder_dropped = (
+        int(_logged(pattern, process)) for pattern, process in (
+            (PLANT_LAST_STEP, plant), (PLANT_REPEATS, plant), (RECORDER_DROPPED, recorder)))
     bag = Bag(bag_dir)
     messages = list(bag.messages())
     per_topic: dict[str, int] = {}
@@ -96,8 +104,7 @@ def record_loop(log_dir: Path, bag_dir: Path, warmup: float, duration: float) ->
         per_topic[m.topic] = per_topic.get(m.topic, 0) + 1
     samples = _steps((m for m in messages if m.topic == "/sensor/sample"), SensorSample)
     commands = _steps((m for m in messages if m.topic == "/actuator/command"), ActuatorCommand)
-    expected = set(range(samples[0], last_step + 1))
-    sample_drops = len(expected - set(samples)) + len(samples) - len(set(samples))
+    sample_drops = len(set(range(samples[0], last_step + 1)) - set(samples))
     command_drops = len(set(range(commands[0], commands[-1] + 1)) - set(commands))
     start, end = rate["window_ns"]
     in_window = sum(start <= m.log_time < end for m in messages)
@@ -105,8 +112,23 @@ def record_loop(log_dir: Path, bag_dir: Path, warmup: float, duration: float) ->
             "messages_in_window": in_window,
             "messages_per_second": in_window / ((end - start) * 1e-9),
             "first_sample": samples[0], "last_sample": samples[-1], "plant_last_step": last_step,
-            "sample_drops": sample_drops, "command_drops": command_drops,
-            "drops": sample_drops + command_drops}
+            "sample_repeats": {"plant": plant_repeats,
+                               "recorded": len(samples) - len(set(samples))},
+            "sample_drops": sample_drops,
+            "command_drops": command_drops, "drops": sample_drops + command_drops,
+            "recorder_dropped": recorder_dropped,
+            "recorder_dropped_per_topic": {
+                topic: int(count)
+                for topic, count in RECORDER_TOPIC_DROPPED.findall(recorder.log())}}
+
+
+def _logged(pattern: re.Pattern, process: NodeProcess) -> str:
+    """The first group of ``pattern`` in the process's log (RuntimeError if absent)."""
+    match = pattern.search(process.log())
+    if match is None:
+        raise RuntimeError(f"{' '.join(process.command)} did not log {pattern.pattern!r}:\n"
+                           f"{process.log()[-2000:]}")
+    return match.group(1)
 
 
 def replayed(messages, count: int) -> list[tuple]:
@@ -197,6 +219,7 @@ def run(quick: bool = False, log_dir: str | os.PathLike | None = None) -> dict:
     return {"quick": quick, "rounds": rounds, "window_s": duration,
             "recorded_per_second": summarize(r["messages_per_second"] for r in online),
             "drops": sum(r["drops"] for r in online),
+            "recorder_dropped": sum(r["recorder_dropped"] for r in online),
             "loop_with_recorder": summarize(r["loop"]["steps_per_second"] for r in online),
             "loop_without_recorder": summarize(b["steps_per_second"] for b in baseline),
             "loop_ratio": loop_ratio, "online": online, "baseline": baseline,
@@ -214,7 +237,9 @@ def table_rows(report: dict) -> list[Row]:
         Row("recorder", f"recorded msgs/s during the loop (all topics; {loop_share:.0%} "
             "sample + command)", format_spread(report["recorded_per_second"], ".0f"),
             goal="zero drops", met=report["drops"] == 0,
-            baseline=f"{report['drops']} dropped of {recorded} (last run)"),
+            baseline=f"{report['drops']} samples or commands missing, all rounds (the "
+                     f"recorder's own count, every topic: {report['recorder_dropped']}"
+                     f"{_by_topic(report)}); {recorded} msgs in the last run"),
         Row("recorder", "loop steps/s with the recorder",
             format_spread(report["loop_with_recorder"], ".0f"),
             f"without: {format_spread(report['loop_without_recorder'], '.0f')}",
@@ -225,6 +250,15 @@ def table_rows(report: dict) -> list[Row]:
             f"raw mcap Writer {format_spread(offline['messages_per_second']['raw mcap'], '.3g')}",
             offline["ratio"]["median"]),
     ]
+
+
+def _by_topic(report: dict) -> str:
+    """`` (on /topic: n, ...)`` of the recorder's own drops over all rounds, if any."""
+    totals: dict[str, int] = {}
+    for run in report["online"]:
+        for topic, count in run["recorder_dropped_per_topic"].items():
+            totals[topic] = totals.get(topic, 0) + count
+    return f" on {', '.join(f'{t}: {n}' for t, n in sorted(totals.items()))}" if totals else ""
 
 
 def format_table(report: dict) -> str:

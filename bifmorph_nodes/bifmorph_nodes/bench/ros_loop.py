@@ -12,22 +12,18 @@ Every measurement starts its own processes on a private ROS domain
   of the plant's ``plant/status`` step against its receive time (one status
   per 100 steps, so the observer costs nothing);
 - ``pingpong``: :mod:`.pingpong`, the same messages, topics, QoS and executor
-  pattern with nothing else: the transport's own rate;
-- tried (full run): ``loop, side streams off``, the loop with ``plant/shape``
-  and ``/clock`` decimated away (what the plant's monitoring streams cost);
-  ``loop, busy-polling plant``, the plant node spun with ``spin_once(0)``
-  so its core never idles (what a sleeping process costs the plant's
-  compute); and ``pingpong, other executor``, the ping-pong on the executor
-  the nodes do not use.
+  with nothing else, as a bare rclpy program sends them (message objects):
+  the baseline of issue 7;
+- ``pingpong, serialized``: the same ping-pong sending the messages' bytes
+  as the plant and the controller do (:mod:`..wire`): the like-for-like
+  baseline, what the transport alone costs the nodes.
 
-They are interleaved (A B A B ...) so load drift on the shared cores hits
-both alike; the ratio is taken within each round and reported as median and
-range. A separate, shorter run (``profile``) times the plant's and the
-controller's callbacks in-process with ``time.perf_counter`` (the node
-classes are wrapped in the profiling process only) to say where the time of
-a step goes, and :func:`plant_step_warmth` times the plant's step outside
-ROS, back to back and after a sleep as long as a round trip: in the loop
-each process sleeps while the other works, and its next step runs cold.
+They are interleaved (A B C A B C ...) so load drift on the shared cores
+hits all alike; the ratios are taken within each round and reported as
+median and range. A separate, shorter run (``profile``) times the plant's
+and the controller's callbacks in-process with ``time.perf_counter`` (the
+node classes are wrapped in the profiling process only) to say where the
+time of a step goes.
 """
 from __future__ import annotations
 
@@ -51,15 +47,10 @@ from .report import Row, format_spread, summarize
 LOOP_GAIN = -400.0
 #: Plant sensor noise (W/h) that keeps the loop off the rest state.
 LOOP_NOISE = 1e-3
-#: Goal of issue 7: the loop at >= 0.8x the bare transport.
+#: Goal of issue 7: the loop at >= 0.8x the bare rclpy ping-pong.
 RATIO_GOAL = 0.8
-#: Plant parameters that switch the side streams off (shape every 1000 tau,
-#: ``/clock`` every 10,000 samples: neither is published in a run).
-NO_SIDE_STREAMS = {"shape_period": 1000.0, "clock_decimation": 10000}
-#: Names of the full run's extra variants.
-SIDE_STREAMS_OFF = "loop, side streams off"
-BUSY_PLANT = "loop, busy-polling plant"
-OTHER_EXECUTOR_PINGPONG = "pingpong, other executor"
+#: The like-for-like baseline's name: the ping-pong on the nodes' wire format.
+SERIALIZED_PINGPONG = "pingpong, serialized"
 
 
 def node_executor() -> str:
@@ -99,20 +90,13 @@ def python_module(module: str, *args: str, **kwargs) -> NodeProcess:
 
 
 def loop_processes(domain_id: int, log_dir: Path, *, plant_params: dict | None = None,
-                   profile: tuple[float, float] | None = None,
-                   busy_plant: bool = False) -> list[NodeProcess]:
+                   profile: tuple[float, float] | None = None) -> list[NodeProcess]:
     """Controller and plant processes of the benchmark loop (not started).
 
-    With ``profile = (warmup, duration)`` they run this module's timed nodes;
-    with ``busy_plant`` the plant is this module's busy-polling one.
+    With ``profile = (warmup, duration)`` they run this module's timed nodes.
     """
     controller = {"a": LOOP_GAIN}
     plant = {"sensor_noise": LOOP_NOISE, **(plant_params or {})}
-    if busy_plant:
-        return [NodeProcess("controller", params=controller, domain_id=domain_id,
-                            log_path=log_dir / "controller.log"),
-                python_module(f"{__package__}.ros_loop", "busy-plant", params=plant,
-                              domain_id=domain_id, log_path=log_dir / "busy-plant.log")]
     if profile is not None:
         timing = ["--warmup", str(profile[0]), "--duration", str(profile[1])]
         return [python_module(f"{__package__}.ros_loop", f"profile-{role}", *timing, params=params,
@@ -244,11 +228,10 @@ def retried(measurement):
 
 @retried
 def measure_loop(log_dir: Path, warmup: float, duration: float,
-                 plant_params: dict | None = None, busy_plant: bool = False) -> dict:
+                 plant_params: dict | None = None) -> dict:
     """Steps per second of plant + controller in lockstep (own processes and domain)."""
     with private_domain() as domain_id, StatusProbe(domain_id) as probe:
-        processes = loop_processes(domain_id, log_dir, plant_params=plant_params,
-                                   busy_plant=busy_plant)
+        processes = loop_processes(domain_id, log_dir, plant_params=plant_params)
         try:
             start_loop(processes)
             rate = probe.rate(warmup, duration)
@@ -261,13 +244,14 @@ def measure_loop(log_dir: Path, warmup: float, duration: float,
 
 @retried
 def measure_pingpong(log_dir: Path, warmup: float, duration: float,
-                     executor: str = "single") -> dict:
+                     wire: str = "messages") -> dict:
     """Round trips per second of the bare ping-pong (own processes and domain).
 
-    ``executor``: ``single`` (the nodes' executor loop) or ``events``.
+    On the nodes' executor; ``wire``: ``messages`` (rclpy message objects) or
+    ``serialized`` (their bytes, as the nodes send them).
     """
     module = f"{__package__}.pingpong"
-    kind = ["--executor", executor]
+    kind = ["--executor", node_executor(), "--wire", wire]
     with private_domain() as domain_id:
         echo = python_module(module, "echo", *kind, domain_id=domain_id,
                              log_path=log_dir / "echo.log")
@@ -377,45 +361,6 @@ def _profile_node(role: str, warmup: float, duration: float, ros_args: list[str]
         return 0
 
 
-def _busy_plant(ros_args: list[str]) -> int:
-    """The plant node spun with ``spin_once(0)``: its core never idles between samples."""
-    from ..plant_node import PlantNode
-
-    try:
-        with _spun_node(PlantNode, ros_args) as (_, executor):
-            while True:
-                executor.spin_once(timeout_sec=0.0)
-    except KeyboardInterrupt:
-        return 0
-
-
-def plant_step_warmth(steps: int = 2000, pause: float = 250e-6) -> dict:
-    """CPU microseconds of one plant sample (read + held-force step, m = 80) outside ROS.
-
-    ``hot``: back to back; ``after_sleep``: each after sleeping ``pause``
-    (about one round trip of the loop), as the plant node does while the
-    controller works. Thread CPU time, so the sleep itself is not counted.
-    """
-    from ..core.panel import PanelModel
-    from ..core.sampled_plant import SampledPlant
-
-    panel = PanelModel()
-    plant = SampledPlant(panel, 0.0005, sensor_noise=LOOP_NOISE, seed=1)
-    plant.reset(panel.first_mode_state(0.01))
-    costs = {}
-    for name, sleep in (("hot", 0.0), ("after_sleep", pause)):
-        total = 0.0
-        for _ in range(steps):
-            if sleep:
-                time.sleep(sleep)
-            start = time.thread_time()
-            y1, _ = plant.read()
-            plant.advance(LOOP_GAIN * y1)
-            total += time.thread_time() - start
-        costs[name] = total / steps * 1e6
-    return {**costs, "pause_us": pause * 1e6}
-
-
 @retried
 def profile_loop(log_dir: Path, warmup: float, duration: float) -> dict:
     """Where a step's wall time goes: both nodes' callbacks timed in their own processes."""
@@ -450,28 +395,21 @@ def profile_loop(log_dir: Path, warmup: float, duration: float) -> dict:
 # -- the benchmark ---------------------------------------------------------------------
 
 def run(quick: bool = False, log_dir: str | os.PathLike | None = None) -> dict:
-    """Interleaved loop and ping-pong measurements, the ratio, and a profile.
+    """Interleaved loop and ping-pong measurements, the ratios, and a profile.
 
     Parameters
     ----------
     quick : bool
-        Two rounds of 1.5 s windows, loop and ping-pong only (~40 s);
-        the full run is three rounds of 5 s windows with the tried variants
-        (~2.5 min).
+        Two rounds of 1.5 s windows (~50 s); the full run is five rounds
+        of 5 s windows (~2.5 min).
     log_dir : path, optional
         Where the processes' logs go (a temporary directory by default).
     """
-    rounds, warmup, duration = (2, 0.5, 1.5) if quick else (3, 1.0, 5.0)
-    executor = node_executor()
-    other = "single" if executor == "events" else "events"
+    rounds, warmup, duration = (2, 0.5, 1.5) if quick else (5, 1.0, 5.0)
     variants = {"loop": lambda d: measure_loop(d, warmup, duration),
-                "pingpong": lambda d: measure_pingpong(d, warmup, duration, executor)}
-    if not quick:  # what was tried: fewer plant streams, a busy plant, the other executor
-        variants[SIDE_STREAMS_OFF] = lambda d: measure_loop(d, warmup, duration,
-                                                            plant_params=NO_SIDE_STREAMS)
-        variants[BUSY_PLANT] = lambda d: measure_loop(d, warmup, duration, busy_plant=True)
-        variants[OTHER_EXECUTOR_PINGPONG] = lambda d: measure_pingpong(d, warmup, duration,
-                                                                       other)
+                "pingpong": lambda d: measure_pingpong(d, warmup, duration),
+                SERIALIZED_PINGPONG: lambda d: measure_pingpong(d, warmup, duration,
+                                                                "serialized")}
     with contextlib.ExitStack() as stack:
         if log_dir is None:
             log_dir = stack.enter_context(tempfile.TemporaryDirectory(prefix="bench-ros-loop-"))
@@ -482,61 +420,51 @@ def run(quick: bool = False, log_dir: str | os.PathLike | None = None) -> dict:
             for variant, measure in variants.items():
                 measurements[variant].append(measure(log_dir))
         profile = profile_loop(log_dir, warmup, duration)
-    warmth = plant_step_warmth(steps=500 if quick else 2000)
     rates = {v: summarize(r["steps_per_second"] for r in rs) for v, rs in measurements.items()}
-    ratios = {v: summarize(a["steps_per_second"] / b["steps_per_second"]
-                           for a, b in zip(measurements[v], measurements["pingpong"],
-                                           strict=True))
-              for v in variants if v != "pingpong"}
+    ratios = {baseline: summarize(a["steps_per_second"] / b["steps_per_second"]
+                                  for a, b in zip(measurements["loop"], measurements[baseline],
+                                                  strict=True))
+              for baseline in variants if baseline != "loop"}
     loop_tau = summarize(r["tau_per_second"] for r in measurements["loop"])
     return {"quick": quick, "rounds": rounds, "warmup_s": warmup, "window_s": duration,
-            "executor": executor, "other_executor": other,
-            "gain_a": LOOP_GAIN, "sensor_noise": LOOP_NOISE, "rates": rates, "ratios": ratios,
-            "loop_tau_per_second": loop_tau, "profile": profile, "plant_step_warmth": warmth,
-            "measurements": measurements,
-            "goal_met": ratios["loop"]["median"] >= RATIO_GOAL}
+            "executor": node_executor(), "gain_a": LOOP_GAIN, "sensor_noise": LOOP_NOISE,
+            "rates": rates, "ratios": ratios, "loop_tau_per_second": loop_tau,
+            "profile": profile, "measurements": measurements,
+            "goal_met": ratios["pingpong"]["median"] >= RATIO_GOAL}
 
 
 def limit_summary(report: dict) -> str:
-    """One sentence on where the loop's time goes, from the profile and the ping-pong."""
-    profile, warmth = report["profile"], report["plant_step_warmth"]
-    parts = profile["us_per_step"]
-    pingpong_us = 1e6 / report["rates"]["pingpong"]["median"]
-    return (f"per step ({profile['period_us']:.0f} us while profiled): integrator "
-            f"{parts['plant integrator']:.0f} us, plant publishes "
-            f"{parts['plant publish (all streams)']:.0f} us (sample "
-            f"{parts['plant publish sample']:.0f} us), plant callback total "
-            f"{parts['plant callback']:.0f} us, controller callback "
+    """One sentence on where the loop's time goes, from the profile and the ping-pongs."""
+    profile, parts = report["profile"], report["profile"]["us_per_step"]
+    pingpong_us = {v: 1e6 / report["rates"][v]["median"]
+                   for v in ("pingpong", SERIALIZED_PINGPONG)}
+    return (f"per step ({profile['period_us']:.0f} us while profiled): plant callback "
+            f"{parts['plant callback']:.0f} us (integrator {parts['plant integrator']:.0f} us, "
+            f"publishing {parts['plant publish (all streams)']:.0f} us of which the sample "
+            f"{parts['plant publish sample']:.0f} us), controller callback "
             f"{parts['controller callback']:.0f} us (law {parts['controller control law']:.0f}"
             f" us, publish {parts['controller publish command']:.0f} us); outside the callbacks "
-            f"(executor + DDS) {profile['outside_callbacks_us']:.0f} us; a bare ping-pong round "
-            f"trip {pingpong_us:.0f} us. Outside ROS the plant's sample costs "
-            f"{warmth['hot']:.0f} us CPU back to back but {warmth['after_sleep']:.0f} us after "
-            f"a {warmth['pause_us']:.0f} us sleep: in the loop each process sleeps while the "
-            "other works, so its compute runs cold")
+            f"(executor + DDS) {profile['outside_callbacks_us']:.0f} us. A bare round trip "
+            f"takes {pingpong_us['pingpong']:.0f} us with rclpy messages and "
+            f"{pingpong_us[SERIALIZED_PINGPONG]:.0f} us serialized like the nodes")
 
 
 def table_rows(report: dict) -> list[Row]:
     """Rows of the bench table."""
     rates, ratios = report["rates"], report["ratios"]
     names = {"single": "SingleThreadedExecutor", "events": "EventsExecutor"}
-    pingpong = (f"ping-pong ({names[report['executor']]}, as the nodes) "
-                f"{format_spread(rates['pingpong'], '.0f')} round trips/s")
-    rows = [Row("ROS loop", "plant + controller lockstep, steps/s",
-                format_spread(rates["loop"], ".0f"), pingpong, ratios["loop"]["median"],
-                f">= {RATIO_GOAL:g}x", ratios["loop"]["median"] >= RATIO_GOAL)]
-    if SIDE_STREAMS_OFF in rates:
-        rows.append(Row("ROS loop", "tried: same, plant/shape and /clock off, steps/s",
-                        format_spread(rates[SIDE_STREAMS_OFF], ".0f"), pingpong,
-                        ratios[SIDE_STREAMS_OFF]["median"]))
-    if BUSY_PLANT in rates:
-        rows.append(Row("ROS loop", "tried: same, busy-polling plant (a core never idle), "
-                        "steps/s", format_spread(rates[BUSY_PLANT], ".0f"), pingpong,
-                        ratios[BUSY_PLANT]["median"]))
-    if OTHER_EXECUTOR_PINGPONG in rates:
-        rows.append(Row("ROS loop", f"tried: ping-pong on {names[report['other_executor']]}, "
-                        "round trips/s", format_spread(rates[OTHER_EXECUTOR_PINGPONG], ".0f"),
-                        pingpong, ratios[OTHER_EXECUTOR_PINGPONG]["median"]))
+    executor = names[report["executor"]]
+    baselines = {"pingpong": f"bare rclpy ping-pong ({executor}, message objects)",
+                 SERIALIZED_PINGPONG: "same ping-pong serialized like the nodes "
+                                      "(like for like)"}
+    rows = []
+    for baseline, label in baselines.items():
+        goal = baseline == "pingpong"
+        rows.append(Row("ROS loop", "plant + controller lockstep, steps/s",
+                        format_spread(rates["loop"], ".0f"),
+                        f"{label} {format_spread(rates[baseline], '.0f')} round trips/s",
+                        ratios[baseline]["median"], f">= {RATIO_GOAL:g}x" if goal else "",
+                        ratios[baseline]["median"] >= RATIO_GOAL if goal else None))
     rows.append(Row("ROS loop", "simulated tau per wall s (h = 0.0005)",
                     format_spread(report["loop_tau_per_second"], ".3f")))
     return rows
@@ -548,7 +476,7 @@ def format_table(report: dict) -> str:
     for variant, rate in report["rates"].items():
         ratio = report["ratios"].get(variant)
         lines.append(f"  {variant:<24} {format_spread(rate, '.0f')} steps/s"
-                     + (f"   ratio to ping-pong {format_spread(ratio, '.2f')}" if ratio else ""))
+                     + (f"   loop / this {format_spread(ratio, '.2f')}" if ratio else ""))
     lines.append("  " + limit_summary(report))
     return "\n".join(lines)
 
@@ -557,7 +485,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bifmorph_nodes.bench.ros_loop",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("mode", nargs="?", default="bench",
-                        choices=("bench", "profile-plant", "profile-controller", "busy-plant"))
+                        choices=("bench", "profile-plant", "profile-controller"))
     parser.add_argument("--quick", action="store_true", help="two short rounds (~30 s)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     parser.add_argument("--warmup", type=float, default=1.0, help="profile: seconds not timed")
@@ -566,8 +494,6 @@ def main(argv=None) -> int:
     split = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
     args = parser.parse_args(argv[:split])
     ros_args = argv[split:]
-    if args.mode == "busy-plant":
-        return _busy_plant(ros_args)
     if args.mode != "bench":
         return _profile_node(args.mode.removeprefix("profile-"), args.warmup, args.duration,
                              ros_args)

@@ -38,11 +38,14 @@ clipped.
 The steps run in one compiled kernel (numba, cached on disk after the first
 compilation): a Python step calling BLAS/LAPACK level-1 and band routines
 cost 18 us at m = 80, 11 us of it call overhead on 80 numbers; the kernel
-takes 4.5 us (2.4, 9, 18 us at m = 40, 160, 320: linear in m), plus ~2 us
+takes 3.8 us (2.4, 9, 18 us at m = 40, 160, 320: linear in m), plus ~1 us
 per ``advance`` call. ``bench/integrator.py`` measures it against scipy's
 BDF and Radau. The kernel allocates nothing; a failed step leaves the state
 at the step's start, so the Python side can refresh the iteration matrix and
-retry it.
+retry it. Every call also leaves the sensor outputs and ``max |w_i|`` of the
+state it ends on in a readout array, so that a plant node's sample is one
+compiled call and no numpy call (numpy's dispatch on a cold core costs more
+than the step).
 
 Two thin classes share the machinery: :class:`HeldForceIntegrator` (the force
 held over the step, what the ROS plant node runs: ``set_force`` then
@@ -59,7 +62,7 @@ import math
 import numba
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import blas, lapack
+from scipy.linalg import lapack
 
 from .feedback import FeedbackLaw
 from .plant import SecondOrderPlant
@@ -80,9 +83,6 @@ NEWTON_TOL = 1e-8
 #: Absolute velocity scale added to ``|v1|`` in the test, so that a state at
 #: rest converges instead of chasing round-off.
 NEWTON_ATOL = 1e-14
-
-_idamax = blas.idamax  # 0-based index of the largest |x_i| (NaN skipped)
-
 
 def discrete_linear_map(plant: SecondOrderPlant, step: float,
                         substeps: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -198,13 +198,13 @@ class _TrapezoidalIntegrator:
         outputs = np.asarray(plant.output_matrix_state(), dtype=float)
         self._output = np.ascontiguousarray(outputs[:, :n])  # y = C_w w + C_v w'
         self._output_velocity = np.ascontiguousarray(outputs[:, n:])  # the SDOF reads x'
-        self._reads_velocity = bool(np.any(self._output_velocity))
+        reads_velocity = bool(np.any(self._output_velocity))
         input_half = self._half * self._input
 
         # the kernel's arguments: layout, coefficients, vectors (in place)
         self._layout = np.zeros(_LAYOUT_SIZE, dtype=np.int64)
         self._layout[[_N, _KL, _KU, _MAXITER, _READS_VELOCITY]] = \
-            (n, kl, ku, NEWTON_MAXITER, self._reads_velocity)
+            (n, kl, ku, NEWTON_MAXITER, reads_velocity)
         self._coefficients = np.zeros(_COEFFICIENTS_SIZE)
         self._coefficients[[_HALF, _TOL2, _ATOL2]] = (self._half, newton_tol ** 2,
                                                       NEWTON_ATOL ** 2)
@@ -221,12 +221,13 @@ class _TrapezoidalIntegrator:
             (self._nonlinear.quadratic_band, self._nonlinear.tension_band) \
             if self._nonlinear is not None else (_NO_BAND, _NO_BAND)
         self._vectors = np.zeros((_VECTORS, n))  # rows: see _FORCE_INPUT .. _INVERSE_DIAGONAL
-        self._vectors[_FORCE_INPUT] = input_half if law is not None else 0.0
+        self._vectors[_FORCE_INPUT] = input_half if law is not None else h * self._input
         self._w, self._v = np.zeros(n), np.zeros(n)
         self._phi = np.zeros((2, n))  # N remainder: now, previous step
         self._work = np.zeros((_WORK_ROWS, n))
         self._forces = np.zeros(2)  # the law's force: now, previous step
         self._counts = np.zeros(2, dtype=np.int64)  # Newton iterations, accepted steps
+        self._readout = np.zeros(_READOUT_SIZE)  # y1, y2, max |w_i| at the current state
         self._restart_evaluations = 0
         self.njev = self.nlu = 0
         self._load(state0, self.t0)
@@ -314,22 +315,21 @@ class _TrapezoidalIntegrator:
         n = self.plant.dof
         self._w[:] = state[:n]
         self._v[:] = state[n:]
+        _read_out(self._layout, self._output, self._output_velocity, self._w, self._v,
+                  self._readout)
         self.status, self.message = "running", None
 
     def peak_displacement(self) -> float:
-        """``max |w_i|`` at the current state, without copying it.
+        """``max |w_i|`` at the current state (the kernel keeps it with the outputs).
 
         A non-finite state is not seen here: a step that makes one fails instead.
         """
-        w = self._w
-        return abs(float(w[_idamax(w)]))
+        return float(self._readout[_PEAK])
 
-    def outputs(self) -> np.ndarray:
-        """The sensor outputs ``y = C_w w + C_v w'`` at the current state."""
-        y = self._output @ self._w
-        if self._reads_velocity:
-            y += self._output_velocity @ self._v
-        return y
+    def outputs(self) -> tuple[float, float]:
+        """The sensor outputs ``(y1, y2) = C_w w + C_v w'`` at the current state."""
+        readout = self._readout
+        return float(readout[_Y1]), float(readout[_Y2])
 
     @property
     def force(self) -> float:
@@ -344,7 +344,7 @@ class _TrapezoidalIntegrator:
             steps, self._layout, self._coefficients, self._lu_rows, self._piv,
             self._stiffness_band, self._velocity_band, self._quadratic_band, self._tension_band,
             self._output, self._output_velocity, self._vectors, self._w, self._v, self._phi,
-            self._forces, self._work, self._counts)
+            self._forces, self._work, self._counts, self._readout)
         self._steps_since_reset += done
         return code, done, detail
 
@@ -393,7 +393,7 @@ class _TrapezoidalIntegrator:
     def _restart(self) -> None:
         """Explicit-end terms at the current state (no history: extrapolate as constant)."""
         if self._law is not None:
-            self._forces[:] = self._law.force(*self.outputs().tolist())[0]
+            self._forces[:] = self._law.force(*self.outputs())[0]
         if self._nonlinear is not None:
             _stretching_remainder(self._layout, self._coefficients, self._quadratic_band,
                                   self._tension_band, self._w, self._phi[0])
@@ -437,9 +437,7 @@ class HeldForceIntegrator(_TrapezoidalIntegrator):
 
     def set_force(self, force: float) -> None:
         """Hold ``force`` from now on (until the next call)."""
-        force = require_real("force", force)
-        self._forces[0] = force
-        np.multiply(self._input, self.step_size * force, out=self._vectors[_FORCE_INPUT])
+        self._forces[0] = require_real("force", force)
 
 
 class ClosedLoopIntegrator(_TrapezoidalIntegrator):
@@ -532,10 +530,14 @@ _LAYOUT_SIZE = 13
 _HALF, _TOL2, _ATOL2, _A, _B, _BETA, _GAMMA, _FORCE_LIMIT, _LINEAR_SLOPE, \
     _FORCE_TOL_FACTOR, _Q1, _Q2, _STRETCHING_K, _REFERENCE = range(14)
 _COEFFICIENTS_SIZE = 14
-# rows of the kernel's vectors: h B f (held force) or h/2 B (the law's), dv1/df1, dw1/df1,
-# 1 / U_jj of the iteration matrix's LU
+# rows of the kernel's vectors: h B (held force) or h/2 B (the law's), each times
+# forces[0]; dv1/df1, dw1/df1; 1 / U_jj of the iteration matrix's LU
 _FORCE_INPUT, _Z_VELOCITY, _Z_POSITION, _INVERSE_DIAGONAL = range(4)
 _VECTORS = 4
+# what the kernel leaves in its readout after every call: the state's outputs and peak,
+# so that a sample costs one compiled call and no numpy call
+_Y1, _Y2, _PEAK = range(3)
+_READOUT_SIZE = 3
 _WORK_ROWS = 5  # w1, v1, known part of the step equation, N guess, N new
 _NO_BAND = np.zeros((1, 1))
 # the kernel's outcome of a step
@@ -650,21 +652,50 @@ def _implicit_force(layout, coefficients, output, output_velocity, w1, v1, force
 
 
 @numba.njit(cache=True)
+def _read_out(layout, output, output_velocity, w, v, readout):
+    """``readout = (y1, y2, max |w_i|)`` at the state ``(w, v)`` (NaN entries: no peak)."""
+    y1 = y2 = peak = 0.0
+    for i in range(w.size):
+        y1 += output[0, i] * w[i]
+        y2 += output[1, i] * w[i]
+        magnitude = abs(w[i])
+        if magnitude > peak:
+            peak = magnitude
+    if layout[_READS_VELOCITY]:
+        for i in range(v.size):
+            y1 += output_velocity[0, i] * v[i]
+            y2 += output_velocity[1, i] * v[i]
+    readout[_Y1], readout[_Y2], readout[_PEAK] = y1, y2, peak
+
+
+@numba.njit(cache=True)
 def _trapezoid_steps(steps, layout, coefficients, lu, piv, stiffness, velocity, quadratic,
-                     tension, output, output_velocity, vectors, w, v, phi, forces, work, counts):
+                     tension, output, output_velocity, vectors, w, v, phi, forces, work, counts,
+                     readout):
     """Take up to ``steps`` trapezoidal steps in place; ``(outcome, steps taken, detail)``.
 
     A failed step leaves the state at its start (``detail``: the last residual).
+    ``readout`` holds the outputs and peak of the state it leaves.
     """
+    outcome = _take_steps(steps, layout, coefficients, lu, piv, stiffness, velocity, quadratic,
+                          tension, output, output_velocity, vectors, w, v, phi, forces, work,
+                          counts)
+    _read_out(layout, output, output_velocity, w, v, readout)
+    return outcome
+
+
+@numba.njit(cache=True)
+def _take_steps(steps, layout, coefficients, lu, piv, stiffness, velocity, quadratic,
+                tension, output, output_velocity, vectors, w, v, phi, forces, work, counts):
+    """The steps of :func:`_trapezoid_steps`."""
     n, kl, ku = layout[_N], layout[_KL], layout[_KU]
     half = coefficients[_HALF]
     has_law, stretching = layout[_HAS_LAW] == 1, layout[_STRETCHING] == 1
     w1, x, known, guess, new = work[0], work[1], work[2], work[3], work[4]
     for taken in range(steps):
         # explicit end and the known part of the implicit end: v0 + h/2 (...)
-        force_scale = forces[0] if has_law else 1.0  # h/2 B f0, or the held h B f
-        for i in range(n):
-            known[i] = vectors[_FORCE_INPUT, i] * force_scale
+        for i in range(n):  # the law's h/2 B f0, or the held h B f
+            known[i] = vectors[_FORCE_INPUT, i] * forces[0]
         if stretching:
             for i in range(n):
                 known[i] += phi[0, i]

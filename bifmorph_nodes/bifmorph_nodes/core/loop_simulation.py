@@ -17,6 +17,7 @@ import numpy as np
 from .controller import FeedbackController
 from .feedback import FeedbackLaw
 from .plant import SecondOrderPlant
+from .sensor_noise import SensorNoise
 from .stability import HOLDS, SampledLoop, loop_matrices, require_plant
 from .validation import ParameterError, require_choice, require_int
 
@@ -138,11 +139,7 @@ class _ZeroOrderHoldPlant:
     def __init__(self, plant: SecondOrderPlant, period: float, sensor_noise, seed):
         mats = loop_matrices(plant, SampledLoop(period))
         self.plant, self.period = plant, mats.loop.period
-        noise = np.broadcast_to(np.asarray(sensor_noise, dtype=float), (2,)).copy()
-        if not (np.isfinite(noise).all() and (noise >= 0).all()):
-            raise ParameterError(f"sensor_noise must be >= 0, got {sensor_noise!r}")
-        self.sensor_noise = noise
-        self._rng = np.random.default_rng(seed)
+        self._noise = SensorNoise(sensor_noise, seed)
         self._modes, self._basis = np.linalg.eig(mats.base)
         self._input = np.linalg.solve(self._basis, mats.input.astype(complex))
         self._output = mats.output @ self._basis
@@ -165,10 +162,9 @@ class _ZeroOrderHoldPlant:
         return (self._basis @ self._q).real
 
     def read(self) -> tuple[float, float]:
-        y = (self._output @ self._q).real
-        if self.sensor_noise.any():
-            y = y + self.sensor_noise * self._rng.standard_normal(2)
-        return float(y[0]), float(y[1])
+        y1, y2 = (self._output @ self._q).real.tolist()
+        noise1, noise2 = self._noise.sample()
+        return y1 + noise1, y2 + noise2
 
     def advance(self, force: float) -> None:
         self._q = self._modes * self._q + self._input * force

@@ -12,6 +12,7 @@ import numpy as np
 
 from .integrator import HeldForceIntegrator
 from .plant import SecondOrderPlant
+from .sensor_noise import SensorNoise
 from .validation import ParameterError, require_int, require_positive
 
 
@@ -39,11 +40,7 @@ class SampledPlant:
         self.plant = plant
         self.period = require_positive("control_period", period)
         self.substeps = require_int("substeps", substeps, minimum=1)
-        noise = np.broadcast_to(np.asarray(sensor_noise, dtype=float), (2,)).copy()
-        for i, value in enumerate(noise):
-            require_positive(f"sensor_noise[{i}]", value, allow_zero=True)
-        self.sensor_noise = noise
-        self._rng = np.random.default_rng(seed)
+        self._noise = SensorNoise(sensor_noise, seed)
         self._integrator = HeldForceIntegrator(plant, self.period / self.substeps)
         self.reset()
 
@@ -73,12 +70,16 @@ class SampledPlant:
         """Current displacement vector ``w`` (a copy)."""
         return self.state[: self.plant.dof]
 
+    @property
+    def sensor_noise(self) -> tuple[float, float]:
+        """Standard deviations of the noise on ``(y1, y2)``."""
+        return self._noise.std
+
     def read(self) -> tuple[float, float]:
         """Sensor outputs at the current sample, with noise."""
-        y = self._integrator.outputs()
-        if self.sensor_noise.any():
-            y = y + self.sensor_noise * self._rng.standard_normal(2)
-        return float(y[0]), float(y[1])
+        y1, y2 = self._integrator.outputs()
+        noise1, noise2 = self._noise.sample()
+        return y1 + noise1, y2 + noise2
 
     def advance(self, force: float) -> None:
         """Hold ``force`` over one period and move to the next sample.
