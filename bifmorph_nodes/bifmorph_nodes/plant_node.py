@@ -336,9 +336,10 @@ class PlantNode(Node):
         waited = time.monotonic() - self._last_command_wall
         if self._plant.step == 0 and waited > SAMPLE_REPEAT:
             # a controller found on the graph may not have matched our publisher yet
-            # when sample 0 went out: say it again rather than declare a fault
+            # when sample 0 went out: say it again (the same bytes, so the noise
+            # drawn for it stays) rather than declare a fault
             self._last_command_wall = time.monotonic()
-            self._publish_sample()
+            self._sample_pub.publish(self._sample)
         elif waited > self._cfg["command_timeout"]:
             reason = (f"no actuator command for sample {self._plant.step} in {waited:.2f} s "
                       f"(timeout {self._cfg['command_timeout']:g} s): SAFE, zero force")

@@ -383,9 +383,9 @@ class _TrapezoidalIntegrator:
         z, _ = lapack.dgbtrs(self._lu, kl, ku, self._input.copy(), self._piv)
         self._vectors[_Z_VELOCITY] = half * z  # dv1/df1
         self._vectors[_Z_POSITION] = half * half * z  # dw1/df1
-        q = self._output @ self._vectors[_Z_POSITION] \
-            + self._output_velocity @ self._vectors[_Z_VELOCITY]  # dy/df1
-        self._coefficients[[_Q1, _Q2]] = q
+        q = np.array(_sensor_outputs(self._layout, self._output, self._output_velocity,
+                                     self._vectors[_Z_POSITION], self._vectors[_Z_VELOCITY]))
+        self._coefficients[[_Q1, _Q2]] = q  # dy/df1
         if self._law is not None:
             self._coefficients[_LINEAR_SLOPE] = 1.0 - float(self._law.gain_row @ q)
         self._restart()
@@ -623,10 +623,7 @@ def _implicit_force(layout, coefficients, output, output_velocity, w1, v1, force
     the squared velocity residual, ``(h/2)^2 |B|^2`` times the squared force
     mismatch. Saturation has zero slope where clipped. Returns ``(f, converged)``.
     """
-    y1x, y2x = np.dot(output[0], w1), np.dot(output[1], w1)
-    if layout[_READS_VELOCITY]:
-        y1x += np.dot(output_velocity[0], v1)
-        y2x += np.dot(output_velocity[1], v1)
+    y1x, y2x = _sensor_outputs(layout, output, output_velocity, w1, v1)
     q1, q2 = coefficients[_Q1], coefficients[_Q2]
     linear = layout[_LINEAR_LAW] == 1
     if linear:  # f = g.y: solved exactly unless it saturates
@@ -652,20 +649,32 @@ def _implicit_force(layout, coefficients, output, output_velocity, w1, v1, force
 
 
 @numba.njit(cache=True)
-def _read_out(layout, output, output_velocity, w, v, readout):
-    """``readout = (y1, y2, max |w_i|)`` at the state ``(w, v)`` (NaN entries: no peak)."""
-    y1 = y2 = peak = 0.0
+def _sensor_outputs(layout, output, output_velocity, w, v):
+    """``(y1, y2) = C_w w + C_v v`` (``C_v`` only for a plant that reads velocities).
+
+    Loops, not ``np.dot``: a BLAS call per 80-number product costs more than it.
+    """
+    y1 = y2 = 0.0
     for i in range(w.size):
         y1 += output[0, i] * w[i]
         y2 += output[1, i] * w[i]
-        magnitude = abs(w[i])
-        if magnitude > peak:
-            peak = magnitude
     if layout[_READS_VELOCITY]:
         for i in range(v.size):
             y1 += output_velocity[0, i] * v[i]
             y2 += output_velocity[1, i] * v[i]
-    readout[_Y1], readout[_Y2], readout[_PEAK] = y1, y2, peak
+    return y1, y2
+
+
+@numba.njit(cache=True)
+def _read_out(layout, output, output_velocity, w, v, readout):
+    """``readout = (y1, y2, max |w_i|)`` at the state ``(w, v)`` (NaN entries: no peak)."""
+    peak = 0.0
+    for i in range(w.size):
+        magnitude = abs(w[i])
+        if magnitude > peak:
+            peak = magnitude
+    readout[_Y1], readout[_Y2] = _sensor_outputs(layout, output, output_velocity, w, v)
+    readout[_PEAK] = peak
 
 
 @numba.njit(cache=True)
