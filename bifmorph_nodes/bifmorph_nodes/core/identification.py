@@ -21,15 +21,14 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy import interpolate, stats
+from scipy import interpolate, optimize, stats
 
 from .panel import PanelModel, PanelParameters, section_damage
 from .stability import (
-    CONTINUOUS,
-    closed_loop_matrix,
+    CriticalEigenvalue,
     critical_eigenvalue,
-    eigenvectors,
     require_loop,
+    stiffness_row_sensitivities,
     tracked_eigenvalue,
 )
 from .two_dof import TwoDofParameters, hopf_a_and_sensitivity
@@ -90,6 +89,14 @@ REFINE_WINDOW = 4.0
 #: is far below the measurement sigma (~5e-4 relative) and above eigenvalue noise.
 TRACK_MAXITER = 12
 TRACK_TOLERANCE = 1e-8
+#: Doublings of the outward push (and of a bracket's half width): 0.01 * 2^12 = 41 |a|.
+PUSH_DOUBLINGS = 12
+#: A Newton step longer than this fraction of |a| is divergence, not convergence (from
+#: the linear predictor the first step is < 2 % for levels up to 0.5 at x = 1/2); the
+#: bracketed solve takes over.
+NEWTON_MAX_STEP = 0.25
+#: Brent iterations of the bracketed Hopf solve (superlinear: ~10-15 reach 1e-8).
+BRACKET_MAXITER = 100
 #: The model Hopf solve starts this fraction of |a| beyond its guess (the linear
 #: prediction is within 0.01 % for 10 % mid damage; the push doubles until unstable).
 OUTWARD_PUSH = 0.01
@@ -113,6 +120,10 @@ MIN_CONFIDENT_POINTS = 3
 MODEL_ERROR = 5e-4
 #: Candidates whose chi-square is within this of the smallest fit equally well.
 TIE_CHI2 = 0.01
+#: Levels closer than this are equal (for the least-damage rule among tied fits, and
+#: as the refinement's stopping step): far below any level's std (>~ 1e-4) and far
+#: above rounding (~1e-13).
+TIE_LEVEL = 1e-9
 
 
 # ---------------------------------------------------------------------------------------
@@ -667,42 +678,60 @@ class PanelDamageIdentifier:
         if self._healthy:  # Newton from the nearest known b, first-order predictor
             near_b = min(self._healthy, key=lambda v: abs(v - b))
             near = self._healthy[near_b]
-            a, crit = self._hopf_newton(self.model, b, near.a + near.slope * (b - near_b))
+            a, crit = self._hopf_solve(self.model, b, near.a + near.slope * (b - near_b))
         else:
             point = self._boundary(self.model, b, self.loop)
             a = float(getattr(point, "a", point))
             crit = critical_eigenvalue(self.model, a, b, self.loop)
         entry = _HealthyPoint(a=a, slope=-crit.gradient[1] / crit.gradient[0],
-                              sensitivity=self._sensitivity(a, b, crit.eigenvalue))
+                              sensitivity=self._sensitivity(a, b, crit))
         self._healthy[b] = entry
         return entry
 
-    def _continuous_eigenvalue(self, lam: complex) -> complex:
-        return complex(np.log(lam)) / self.loop.period if self.loop.sampled else lam
-
-    def _sensitivity(self, a: float, b: float, lam: complex) -> np.ndarray:
-        model, n = self.model, self.model.dof
-        lam_c = tracked_eigenvalue(model, a, b, self._continuous_eigenvalue(lam),
-                                   CONTINUOUS).eigenvalue
-        v, u = eigenvectors(closed_loop_matrix(model, a, b, CONTINUOUS), lam_c)
-        dlam_da = np.vdot(u, model.input_matrix()) * (model.output_matrix_state()[0] @ v)
-        dlam_dratio = np.conj(u[n:]) * (self._stiffness_by_ratio @ v[:n])
+    def _sensitivity(self, a: float, b: float, crit: CriticalEigenvalue) -> np.ndarray:
+        """``da/dlevel`` at every candidate, on the identifier's own loop."""
+        dsigma_dratio = stiffness_row_sensitivities(self.model, a, b, crit.eigenvalue,
+                                                    self._stiffness_by_ratio, self.loop)
         # level = 1 - S_r / S_r0 on top of the baseline ratio: dS_r = -S_r0 dlevel
-        da_dlevel = model.stiffness_ratio * dlam_dratio.real / dlam_da.real
+        da_dlevel = self.model.stiffness_ratio * dsigma_dratio / crit.gradient[0]
         return da_dlevel[self._nodes]
 
+    def _hopf_solve(self, plant: PanelModel, b: float, a: float):
+        """Hopf point ``(a, critical eigenvalue)`` of ``plant`` at ``b`` from a guess ``a``.
+
+        Newton on the critical eigenvalue (:meth:`_hopf_newton`); if it fails,
+        a bracketed solve (:meth:`_hopf_bracketed`). Either answer passes the
+        same spectrum check: no mode grows faster than :data:`HOPF_CHECK` of
+        ``|a|`` allows.
+
+        Raises
+        ------
+        ConvergenceError
+            When neither solve finds the point (the message gives both reasons).
+        """
+        try:
+            return self._hopf_newton(plant, b, a)
+        except ConvergenceError as newton_error:
+            try:
+                return self._hopf_bracketed(plant, b, a)
+            except ConvergenceError as bracket_error:
+                raise ConvergenceError(f"{bracket_error} (Newton: {newton_error})") from None
+
     def _hopf_newton(self, plant: PanelModel, b: float, a: float):
-        """Hopf point of ``plant`` at ``b`` from a close guess ``a``.
+        """Newton from a close guess ``a``; raises ConvergenceError rather than wander.
 
         The critical mode is identified on the unstable side (the guess pushed
         away from 0 by :data:`OUTWARD_PUSH` until the spectrum has a growing mode):
         on the stable side the spectral abscissa is a plateau (-0.5, modes the
         gains hardly move) with a second mode close to the critical one, where
         nearest-eigenvalue tracking could jump. Newton then follows that mode
-        by Rayleigh-quotient tracking, and the whole spectrum is checked at the end.
+        by Rayleigh-quotient tracking; a step longer than :data:`NEWTON_MAX_STEP`
+        of ``|a|`` (or away from the guess' sign) ends it, and the whole spectrum
+        is checked at the end.
         """
+        start = a
         push = math.copysign(OUTWARD_PUSH * max(1.0, abs(a)), a)  # away from a = 0
-        for _ in range(TRACK_MAXITER):
+        for _ in range(PUSH_DOUBLINGS):
             crit = critical_eigenvalue(plant, a + push, b, self.loop)
             if crit.growth_rate > 0:
                 break
@@ -713,6 +742,10 @@ class PanelDamageIdentifier:
         for _ in range(TRACK_MAXITER):
             crit = tracked_eigenvalue(plant, a, b, lam, self.loop)
             step = -crit.growth_rate / crit.gradient[0]
+            if not abs(step) <= NEWTON_MAX_STEP * max(1.0, abs(a)):
+                raise ConvergenceError(
+                    f"Hopf Newton solve at b = {b:g} left the neighbourhood of its guess "
+                    f"a = {start:.9g} (step {step:.3g} from a = {a:.9g})")
             a, lam = a + step, crit.eigenvalue
             if abs(step) <= TRACK_TOLERANCE * max(1.0, abs(a)):
                 break
@@ -720,12 +753,51 @@ class PanelDamageIdentifier:
             raise ConvergenceError(
                 f"Hopf Newton solve at b = {b:g} did not converge in {TRACK_MAXITER} "
                 f"iterations (last a = {a:.9g})")
+        return a, self._checked(plant, a, b)
+
+    def _hopf_bracketed(self, plant: PanelModel, b: float, a: float):
+        """Brent's method on the spectral abscissa between a stable and an unstable ``a``.
+
+        The bracket grows from the guess: the unstable end outward (away from
+        0) and the stable end inward, each by doubling steps of
+        :data:`OUTWARD_PUSH` of ``|a|`` (the inward end stops at ``a = 0``,
+        where the healthy open loop is stable).
+        """
+        def rate(value):
+            return critical_eigenvalue(plant, value, b, self.loop).growth_rate
+
+        direction = math.copysign(1.0, a) if a != 0 else -1.0
+        width = OUTWARD_PUSH * max(1.0, abs(a))
+        outer = inner = None
+        for _ in range(PUSH_DOUBLINGS):
+            if outer is None and rate(a + direction * width) > 0:
+                outer = a + direction * width
+            if inner is None:
+                candidate = a - direction * min(width, abs(a))
+                if rate(candidate) <= 0:
+                    inner = candidate
+            if outer is not None and inner is not None:
+                break
+            width *= 2.0
+        else:
+            raise ConvergenceError(
+                f"no bracket of a stable and an unstable a found around a = {a:.9g} at "
+                f"b = {b:g} (searched {width:.3g} each way)")
+        try:
+            root = optimize.brentq(rate, inner, outer, xtol=TRACK_TOLERANCE * max(1.0, abs(a)),
+                                   rtol=4 * np.finfo(float).eps, maxiter=BRACKET_MAXITER)
+        except RuntimeError as error:  # brentq's "failed to converge"
+            raise ConvergenceError(f"bracketed Hopf solve at b = {b:g}: {error}") from None
+        return root, self._checked(plant, root, b)
+
+    def _checked(self, plant: PanelModel, a: float, b: float) -> CriticalEigenvalue:
+        """The critical eigenvalue at ``a``, which must be neutral (a Hopf point)."""
         check = critical_eigenvalue(plant, a, b, self.loop)
         if abs(check.growth_rate) > abs(check.gradient[0]) * HOPF_CHECK * max(1.0, abs(a)):
             raise ConvergenceError(
                 f"Hopf solve at b = {b:g} ended at a = {a:.9g} where another mode is critical "
                 f"(growth rate {check.growth_rate:.3g})")
-        return a, check
+        return check
 
     def model_boundary(self, location: float, level: float, b_values: Sequence[float]
                        ) -> np.ndarray:
@@ -741,7 +813,7 @@ class PanelDamageIdentifier:
         for b in b_values:
             healthy = self.healthy_point(b)
             a_guess = healthy.a + healthy.sensitivity[j] * level
-            out.append(self._hopf_newton(plant, b, a_guess)[0])
+            out.append(self._hopf_solve(plant, b, a_guess)[0])
             self.model_solves += 1
         return np.array(out)
 
@@ -783,20 +855,21 @@ class PanelDamageIdentifier:
         n = len(obs)
         window = REFINE_WINDOW * stats.chi2.ppf(SET_CONFIDENCE, 1) * max(
             1.0, chi2.min() / (n - 1) if n > 1 else 1.0)
-        order = [j for j in np.argsort(chi2) if identifiable[j]
-                 and MIN_REFINE_LEVEL <= levels[j] <= MAX_REFINE_LEVEL
-                 and chi2[j] - chi2.min() <= window][: self.refine_candidates]
-        best_resid = {}
+        order = self._refine_order(chi2, levels, identifiable, window)
+        best_resid, failed = {}, {}
         for j in order:
             try:
                 levels[j], level_std[j], chi2[j], best_resid[j] = self._refine(
                     j, b, a, a0, weights, levels[j])
-            except ConvergenceError:
-                continue  # the model has no Hopf point near the prediction: keep the linear fit
-        # fits the data cannot tell apart (e.g. every candidate fits one point exactly):
-        # take the least damage that explains the measured shift
-        ties = np.flatnonzero(chi2 - chi2.min() <= TIE_CHI2)
-        best = int(ties[np.argmin(np.abs(levels[ties]))])
+            except ConvergenceError as error:
+                failed[j] = str(error)
+        best = self._best(chi2, levels)
+        if best in failed:
+            raise ConvergenceError(
+                f"the best-fitting candidate x = {self.locations[best]:g} (linear level "
+                f"{levels[best]:.3f}) has no model Hopf point: {failed[best]}")
+        # a candidate the model cannot solve is out of the fit, not kept at its linear value
+        chi2[list(failed)] = np.inf
         reduced = chi2[best] / (n - 1) if n > 1 else 1.0
         threshold = stats.chi2.ppf(SET_CONFIDENCE, 1) * max(1.0, reduced)
         delta = chi2 - chi2[best]
@@ -811,11 +884,15 @@ class PanelDamageIdentifier:
         detected = bool(identifiable[best] and levels[best] > 0 and z > self.detection_z)
         chi2_healthy = float(weights @ (resid0 * resid0))
         unexplained = not detected and chi2_healthy - chi2[best] > self.detection_z ** 2
-        low_confidence = bool(n < MIN_CONFIDENT_POINTS or misfit or unexplained)
+        low_confidence = bool(n < MIN_CONFIDENT_POINTS or misfit or unexplained or failed)
         relative_weights = weights * a0 ** 2          # 1 / sigma^2 of the relative shift
         shift = float(relative_weights @ (resid0 / a0) / relative_weights.sum())
         summary = self._summary(detected, unexplained, best, levels, level_std, location_std,
                                 identifiable, in_set)
+        if failed:
+            summary += (f"; model Hopf solve failed at x = "
+                        f"{', '.join(f'{self.locations[j]:g}' for j in sorted(failed))} "
+                        "(excluded from the fit)")
         return DamageEstimateResult(
             method=METHOD_MODEL_BASED, locations=self.locations,
             levels=tuple(float(v) for v in levels), level_std=tuple(float(v) for v in level_std),
@@ -826,13 +903,44 @@ class PanelDamageIdentifier:
             low_confidence=low_confidence, residual=float(np.sqrt(np.mean(resid_best ** 2))),
             points_used=n, boundary_shift=shift, summary=summary)
 
+    def _refine_order(self, chi2, levels, identifiable, window) -> list[int]:
+        """Candidates to refine: the ``refine_candidates`` best eligible ones by linear chi2.
+
+        The cut is extended over candidates within :data:`TIE_CHI2` of the last
+        one taken, so that which candidates are refined never hinges on how
+        rounding orders two (near-)equal chi-squares.
+        """
+        eligible = [j for j in range(len(chi2)) if identifiable[j]
+                    and MIN_REFINE_LEVEL <= levels[j] <= MAX_REFINE_LEVEL
+                    and chi2[j] - chi2.min() <= window]
+        eligible.sort(key=lambda j: (chi2[j], j))
+        if len(eligible) <= self.refine_candidates or self.refine_candidates == 0:
+            return eligible[: self.refine_candidates]
+        last = chi2[eligible[self.refine_candidates - 1]]
+        return [j for j in eligible if chi2[j] <= last + TIE_CHI2]
+
+    def _best(self, chi2, levels) -> int:
+        """Index of the best candidate.
+
+        Fits the data cannot tell apart (chi-square within :data:`TIE_CHI2` of
+        the smallest, e.g. every candidate fits one point exactly): the least
+        damage that explains the measured shift; levels within
+        :data:`TIE_LEVEL` of that least one count as equal and the first such
+        location is taken. No decision rests on an exact float comparison.
+        """
+        ties = np.flatnonzero(chi2 - chi2.min() <= TIE_CHI2)
+        least = np.abs(levels[ties]).min()
+        return int(ties[np.flatnonzero(np.abs(levels[ties]) <= least + TIE_LEVEL)[0]])
+
     def _refine(self, j, b, a, a0, weights, level):
         """Gauss-Newton with secant derivatives on the nonlinear model boundary.
 
         Each step evaluates the damaged model at the current level; the secant
         from the previous evaluation (the healthy boundary first) is the
         derivative. Returns the level after the last step with its std, the
-        chi-square and residuals predicted there.
+        chi-square and residuals predicted there. The result is a smooth
+        function of the points (the steps stop early only once a step moves
+        the level by less than :data:`TIE_LEVEL`).
         """
         prev_level, prev_a = 0.0, a0
         for _ in range(self.refine_steps):
@@ -843,7 +951,7 @@ class PanelDamageIdentifier:
             prev_level, prev_a = level, model_a
             target = level + float(weights @ (slope * resid)) / info
             level = float(np.clip(target, MIN_REFINE_LEVEL, LEVEL_MAX))
-            if level == prev_level:
+            if abs(level - prev_level) <= TIE_LEVEL:
                 break
         final = float(np.clip(target, LEVEL_MIN, LEVEL_MAX))
         resid = resid - slope * (final - prev_level)    # linear prediction at the final level

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sl
+import scipy.sparse as sp
 
 from .plant import SecondOrderPlant
 from .validation import ParameterError, require_choice, require_int, require_positive, require_real
@@ -242,15 +243,21 @@ def zero_order_hold(a_mat: np.ndarray, b_vec: np.ndarray, period: float):
     ~``omega_max``, and scaling keeps ``expm``'s squaring well conditioned.
     """
     n = a_mat.shape[0]
+    s, scaled = _scaled_hold_generator(a_mat, b_vec, period)
+    e = sl.expm(scaled) * s[:, None] / s[None, :]
+    return e[:n, :n], e[:n, n]
+
+
+def _scaled_hold_generator(a_mat: np.ndarray, b_vec: np.ndarray, period: float):
+    """``(s, D^-1 [[A, B], [0, 0]] D h)`` with ``D = diag(s)`` (velocities scaled)."""
+    n = a_mat.shape[0]
     half = n // 2
     scale = math.sqrt(max(1.0, np.abs(a_mat[half:, :half]).max()))
     s = np.concatenate([np.ones(half), np.full(n - half, scale), [scale]])
     aug = np.zeros((n + 1, n + 1))
     aug[:n, :n] = a_mat
     aug[:n, n] = b_vec
-    scaled = aug * (period / s[:, None]) * s[None, :]
-    e = sl.expm(scaled) * s[:, None] / s[None, :]
-    return e[:n, :n], e[:n, n]
+    return s, aug * (period / s[:, None]) * s[None, :]
 
 
 def _integrator_map(plant: SecondOrderPlant, loop: SampledLoop):
@@ -430,3 +437,101 @@ def _record(mats: LoopMatrices, lam: complex, v, u, unstable) -> CriticalEigenva
 
 def _gains(a, b):
     return require_real("a", a), require_real("b", b)
+
+
+def stiffness_row_sensitivities(plant: SecondOrderPlant, a: float, b: float, eigenvalue: complex,
+                                operator, loop: Loop = CONTINUOUS) -> np.ndarray:
+    """``d sigma / d s_j`` of one closed-loop eigenvalue for row-wise stiffness changes.
+
+    Row ``j`` of the plant's stiffness operator ``K`` changes by ``s_j``
+    times row ``j`` of ``operator`` (e.g. ``dK / dS_r`` at node ``j``). The
+    derivative is exact for the loop analysed -- first-order perturbation
+    ``dz = u^H dM v`` of the eigenvalue ``z`` of the loop's own closed-loop
+    matrix ``M``, not of the continuous Jacobian:
+
+    - continuous: ``dM = dA`` (one row of ``A`` per ``j``);
+    - ``hold='zoh'``: ``dM`` from the Frechet derivative of the matrix
+      exponential; all ``j`` come from ONE adjoint derivative
+      ``G = L(S^T, y z^H)``, ``u^H L(S, dS) w = <G, dS>``;
+    - ``hold='integrator'``: the derivative of the trapezoidal steps,
+      ``dP = R h/2 dA (P + I)``, ``dGamma = R h/2 dA Gamma``,
+      ``R = (I - h/2 A)^-1``, summed over the substeps (product rule).
+
+    On the sampled loop the continuous Jacobian's eigenvectors are no
+    substitute: at the sampled loop's ``a`` they sit on the damping plateau
+    (``d sigma / d a ~ 0``) and gave da/dlevel wrong by up to 14x at h = 0.001.
+
+    Parameters
+    ----------
+    plant : SecondOrderPlant
+    a, b : float
+        Feedback gains.
+    eigenvalue : complex
+        The eigenvalue (``lambda`` or ``z``) to differentiate, e.g.
+        :attr:`CriticalEigenvalue.eigenvalue`.
+    operator : sparse or dense matrix (dof, dof)
+        Row ``j`` is the change of row ``j`` of the stiffness per unit ``s_j``.
+    loop : ContinuousLoop or SampledLoop
+
+    Returns
+    -------
+    ndarray (dof,)
+        ``d sigma / d s_j`` (``sigma = Re(lambda)`` or ``ln|z| / h``).
+    """
+    mats = loop_matrices(plant, loop)
+    a, b = _gains(a, b)
+    matrix = mats.closed(a, b)
+    v, u = eigenvectors(matrix, complex(eigenvalue))
+    lam = complex(np.vdot(u, matrix @ v))
+    op = sp.csr_matrix(operator)
+    n = plant.dof
+    if not loop.sampled:
+        return (np.conj(u[n:2 * n]) * (op @ v[:n])).real
+    size = 2 * n
+    # the plant state and the force held over the first period ([v; f] maps to M v)
+    force = v[size] if loop.latency else (a * mats.output[0] + b * mats.output[1]) @ v
+    left, right = u[:size], np.append(v[:size], force)
+    if loop.hold == "zoh":
+        dz = _zoh_row_derivative(plant, loop.period, left, right, op)
+    else:
+        dz = _trapezoid_row_derivative(plant, loop, left, right, op)
+    return (dz / lam).real / loop.period
+
+
+def _zoh_row_derivative(plant, period, left, right, op):
+    """``[u; 0]^H dE_j [x; f]`` for ``E = expm([[A, B], [0, 0]] h)``, every row ``j``."""
+    n = plant.dof
+    s, scaled = _scaled_hold_generator(plant.state_matrix(), plant.input_matrix(), period)
+    # E = D expm(S) D^-1; adjoint of the Frechet derivative at S is the one at S^T
+    y = np.append(left, 0.0) * s
+    z = right / s
+    outer = np.outer(y, np.conj(z))
+    adjoint = (sl.expm_frechet(scaled.T, outer.real, compute_expm=False)
+               + 1j * sl.expm_frechet(scaled.T, outer.imag, compute_expm=False))
+    # dS_j: row n + j of the velocity block, times h / s_(n+j)
+    block = np.conj(adjoint[n:2 * n, :n])
+    return np.asarray(op.multiply(block).sum(axis=1)).ravel() * (period / s[n])
+
+
+def _trapezoid_row_derivative(plant, loop, left, right, op):
+    """``[u; 0]^H dE_j [x; f]`` for the integrator's map ``E = E_step^substeps``."""
+    from .integrator import discrete_linear_map
+
+    n, size, steps = plant.dof, 2 * plant.dof, loop.substeps
+    dt = loop.period / steps
+    phi, gamma = discrete_linear_map(plant, dt, 1)
+    phi, gamma = np.asarray(phi, dtype=float), np.asarray(gamma, dtype=float).ravel()
+    resolvent_t = np.linalg.inv(np.eye(size) - 0.5 * dt * plant.state_matrix()).T
+    rights = [right]                      # q_k = E_step^(steps-1-k) [x; f], k = steps-1 ... 0
+    for _ in range(steps - 1):
+        q = rights[-1]
+        rights.append(np.append(phi @ q[:size] + gamma * q[size], q[size]))
+    rights.reverse()
+    total = np.zeros(n, dtype=complex)
+    p = np.append(left, 0.0)              # p_k = (E_step^k)^H [u; 0]
+    for q in rights:
+        rho = resolvent_t @ p[:size]          # R^H p (R is real)
+        y = phi @ q[:size] + q[:size] + gamma * q[size]
+        total += np.conj(rho[n:]) * (op @ y[:n])
+        p = np.append(phi.T @ p[:size], gamma @ p[:size] + p[size])
+    return total * (0.5 * dt)
