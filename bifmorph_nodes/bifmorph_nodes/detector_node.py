@@ -135,7 +135,9 @@ class DetectorNode(Node):
         started = time.monotonic()
         try:
             if self._identifier is None:
-                loop = SampledLoop(points[-1].control_period)
+                # the plant node's own map (trapezoidal steps, its default one per sample),
+                # as the demo's predictions: the exact hold differs by 0.016 % at h = 0.001
+                loop = SampledLoop(points[-1].control_period, hold="integrator")
                 self._identifier = PanelDamageIdentifier(self._cfg["panel"], loop)
             results = [self._identifier.identify(points)]
             if self._cfg["baseline"]:

@@ -33,6 +33,7 @@ from .stability import (
 )
 from .two_dof import TwoDofParameters, hopf_a_and_sensitivity
 from .validation import (
+    BifmorphError,
     ConvergenceError,
     ParameterError,
     require_int,
@@ -124,6 +125,18 @@ TIE_CHI2 = 0.01
 #: as the refinement's stopping step): far below any level's std (>~ 1e-4) and far
 #: above rounding (~1e-13).
 TIE_LEVEL = 1e-9
+
+
+#: Largest control period (per hold, 1e-4 steps) at which the healthy m = 80 panel's
+#: sampled loop still goes unstable through flutter (omega ~ 30) first at every b in
+#: [-4, 4]; measured by Hopf solves and the critical frequency. At h = 0.0018 mode 3
+#: (omega ~ 89) goes first at b = 4 (both holds), at h = 0.0021 already at b = 0; b = -4
+#: keeps flutter first up to h = 0.002 (integrator).
+FLUTTER_FIRST_MAX_PERIOD = {"zoh": 0.0017, "integrator": 0.0017}
+
+
+class UnsupportedLoopError(BifmorphError):
+    """The loop's first instability is not the flutter mode the identifier models."""
 
 
 # ---------------------------------------------------------------------------------------
@@ -557,7 +570,8 @@ def _ranges(values: Sequence[float], spacing: float) -> str:
 class _HealthyPoint:
     a: float
     slope: float                 # da/db along the healthy boundary
-    sensitivity: np.ndarray      # da/dlevel at every candidate (continuous-loop eigenvectors)
+    eigenvalue: complex          # the critical (flutter) eigenvalue there
+    sensitivity: np.ndarray      # da/dlevel at every candidate, on the identifier's loop
 
 
 class PanelDamageIdentifier:
@@ -573,11 +587,13 @@ class PanelDamageIdentifier:
        then Newton on the critical eigenvalue from the nearest known ``b``).
     2. Linear sensitivities ``s_j(b) = da/dlevel`` for one-section damage at
        every candidate node, all at once from the left/right critical
-       eigenvectors of the continuous Jacobian (``dlambda = u^H dJ v``; the
-       stiffness depends on ``S_r`` row by row, so ``dJ/dS_r,j`` is one row).
-       For a sampled loop this approximates the sampled sensitivity (the
-       boundaries differ by ~0.4 % at h = 0.0005); step 3 corrects the
-       candidates that matter.
+       eigenvectors of the loop's own closed-loop matrix
+       (:func:`.stability.stiffness_row_sensitivities`: ``dz = u^H dM v``, with
+       the exact derivative of the sampled map; the stiffness depends on
+       ``S_r`` row by row, so ``dA/dS_r,j`` is one row). Measured against a
+       finite difference of :meth:`model_boundary`: within 2 % (or 0.02
+       absolute where ``|s| < 1``) for the continuous loop and h <= 0.0017,
+       b in [-4, 4], every candidate.
     3. Bounded (level >= 0) weighted least squares of the level at every
        candidate, then Gauss-Newton with secant derivatives on the *nonlinear*
        model boundary (damaged plant, Newton Hopf solve) at the
@@ -589,6 +605,22 @@ class PanelDamageIdentifier:
        standard deviations; a boundary that rejects the healthy model but is
        best explained at a location that is not identifiable is reported as
        such, with ``low_confidence``.
+    5. A refined candidate whose model Hopf point cannot be solved (Newton,
+       then a bracketed solve) is excluded from the fit and named in the
+       summary, with ``low_confidence``; if it is the best candidate,
+       :meth:`identify` raises :class:`.validation.ConvergenceError`.
+
+    Continuity: the estimate is a continuous function of the points' ``a``
+    and ``sigma`` away from genuine ties -- a change of 1e-9 relative keeps
+    the best location and moves the level by < 1e-6 (tested). Ties are
+    decided with tolerances (:data:`TIE_CHI2`, :data:`TIE_LEVEL`), never on
+    exact float equality, so the same points give the same estimate on any
+    machine to those tolerances (BLAS rounding differs by ~1e-13 relative).
+
+    The loop must go unstable through flutter first: a loop whose first
+    instability is another mode (mode 3 at h = 0.0025; see
+    :data:`FLUTTER_FIRST_MAX_PERIOD`) is refused with
+    :class:`UnsupportedLoopError` at its first ``b``.
 
     Identifiability depends on the design: with x_s = x_a = 1/2, m = 80 and
     sigma = 0.05 % of ``|a|``, damage at x = 1/4 is not identifiable for
@@ -665,6 +697,8 @@ class PanelDamageIdentifier:
         # d(stiffness)/d(S_r at node j) is row j of this operator
         # (panel.py: L = -diag(S_r) D4 + R_x diag(S_r) D2 - lambda D1)
         self._stiffness_by_ratio = (-(d2 @ d2) + baseline_params.inplane_load * d2).tocsr()
+        second, third = self.model.vacuum_modal_frequencies(3)[1:]
+        self._flutter_frequency_limit = 0.5 * (second + third)
         #: Count of nonlinear (damaged-model) Hopf solves, for budgets and tests.
         self.model_solves = 0
 
@@ -683,10 +717,25 @@ class PanelDamageIdentifier:
             point = self._boundary(self.model, b, self.loop)
             a = float(getattr(point, "a", point))
             crit = critical_eigenvalue(self.model, a, b, self.loop)
+        self._require_flutter(a, b, crit)
         entry = _HealthyPoint(a=a, slope=-crit.gradient[1] / crit.gradient[0],
+                              eigenvalue=crit.eigenvalue,
                               sensitivity=self._sensitivity(a, b, crit))
         self._healthy[b] = entry
         return entry
+
+    def _require_flutter(self, a: float, b: float, crit: CriticalEigenvalue) -> None:
+        """Refuse a loop whose first instability at ``b`` is not the flutter mode."""
+        if crit.frequency < self._flutter_frequency_limit:
+            return
+        raise UnsupportedLoopError(
+            f"loop {self.loop.describe()}: its first instability at b = {b:g} (a = {a:.4g}) is "
+            f"a mode at omega = {crit.frequency:.4g} rad/tau, not the panel's flutter mode "
+            f"(omega below {self._flutter_frequency_limit:.4g}); the identifier needs a loop "
+            f"that goes unstable through flutter first: a shorter control period (measured "
+            f"on the healthy m = 80 panel, b in [-4, 4]: h <= {FLUTTER_FIRST_MAX_PERIOD['zoh']:g} "
+            f"with hold 'zoh', h <= {FLUTTER_FIRST_MAX_PERIOD['integrator']:g} with hold "
+            f"'integrator')")
 
     def _sensitivity(self, a: float, b: float, crit: CriticalEigenvalue) -> np.ndarray:
         """``da/dlevel`` at every candidate, on the identifier's own loop."""
@@ -696,7 +745,7 @@ class PanelDamageIdentifier:
         da_dlevel = self.model.stiffness_ratio * dsigma_dratio / crit.gradient[0]
         return da_dlevel[self._nodes]
 
-    def _hopf_solve(self, plant: PanelModel, b: float, a: float):
+    def _hopf_solve(self, plant: PanelModel, b: float, a: float, near: complex | None = None):
         """Hopf point ``(a, critical eigenvalue)`` of ``plant`` at ``b`` from a guess ``a``.
 
         Newton on the critical eigenvalue (:meth:`_hopf_newton`); if it fails,
@@ -710,17 +759,20 @@ class PanelDamageIdentifier:
             When neither solve finds the point (the message gives both reasons).
         """
         try:
-            return self._hopf_newton(plant, b, a)
+            return self._hopf_newton(plant, b, a, near)
         except ConvergenceError as newton_error:
             try:
                 return self._hopf_bracketed(plant, b, a)
             except ConvergenceError as bracket_error:
                 raise ConvergenceError(f"{bracket_error} (Newton: {newton_error})") from None
 
-    def _hopf_newton(self, plant: PanelModel, b: float, a: float):
+    def _hopf_newton(self, plant: PanelModel, b: float, a: float, near: complex | None = None):
         """Newton from a close guess ``a``; raises ConvergenceError rather than wander.
 
-        The critical mode is identified on the unstable side (the guess pushed
+        With ``near`` (the healthy panel's critical eigenvalue at ``b``, which
+        a damaged panel's flutter eigenvalue at the predicted ``a`` is close
+        to) Newton tracks the eigenvalue nearest it from ``a``. Without, the
+        critical mode is identified on the unstable side (the guess pushed
         away from 0 by :data:`OUTWARD_PUSH` until the spectrum has a growing mode):
         on the stable side the spectral abscissa is a plateau (-0.5, modes the
         gains hardly move) with a second mode close to the critical one, where
@@ -729,16 +781,17 @@ class PanelDamageIdentifier:
         of ``|a|`` (or away from the guess' sign) ends it, and the whole spectrum
         is checked at the end.
         """
-        start = a
-        push = math.copysign(OUTWARD_PUSH * max(1.0, abs(a)), a)  # away from a = 0
-        for _ in range(PUSH_DOUBLINGS):
-            crit = critical_eigenvalue(plant, a + push, b, self.loop)
-            if crit.growth_rate > 0:
-                break
-            push *= 2.0
-        else:
-            raise ConvergenceError(f"no instability found beyond a = {a:.9g} at b = {b:g}")
-        a, lam = a + push, crit.eigenvalue
+        start, lam = a, near
+        if near is None:
+            push = math.copysign(OUTWARD_PUSH * max(1.0, abs(a)), a)  # away from a = 0
+            for _ in range(PUSH_DOUBLINGS):
+                crit = critical_eigenvalue(plant, a + push, b, self.loop)
+                if crit.growth_rate > 0:
+                    break
+                push *= 2.0
+            else:
+                raise ConvergenceError(f"no instability found beyond a = {a:.9g} at b = {b:g}")
+            a, lam = a + push, crit.eigenvalue
         for _ in range(TRACK_MAXITER):
             crit = tracked_eigenvalue(plant, a, b, lam, self.loop)
             step = -crit.growth_rate / crit.gradient[0]
@@ -803,7 +856,8 @@ class PanelDamageIdentifier:
                        ) -> np.ndarray:
         """``a`` of the Hopf point with one-section damage ``level`` at ``location``.
 
-        Newton from the healthy point at each ``b`` (predictor: the linear sensitivity).
+        Newton from the linear predictor at each ``b``, tracking the healthy critical
+        eigenvalue (a bracketed solve if Newton fails; see :meth:`_hopf_solve`).
         """
         j = self.locations.index(location)
         region = section_damage(location, require_range("level", level, 0.0, LEVEL_MAX),
@@ -813,7 +867,7 @@ class PanelDamageIdentifier:
         for b in b_values:
             healthy = self.healthy_point(b)
             a_guess = healthy.a + healthy.sensitivity[j] * level
-            out.append(self._hopf_solve(plant, b, a_guess)[0])
+            out.append(self._hopf_solve(plant, b, a_guess, healthy.eigenvalue)[0])
             self.model_solves += 1
         return np.array(out)
 
