@@ -100,24 +100,27 @@ def test_loop_whose_first_instability_is_not_flutter_is_refused():
 
 def test_a_failed_model_solve_is_flagged_not_kept_as_a_linear_fit(monkeypatch):
     ident = identifier_for(0.001)
-    points = observations(ident.model_boundary(0.5, 0.1, CONTINUITY_B), CONTINUITY_B)
+    # 30 % at x = 0.3, counted as identifiable: its neighbours fit nearly as well and
+    # are refined too
+    points = observations(ident.model_boundary(0.3, 0.3, CONTINUITY_B), CONTINUITY_B)
+    monkeypatch.setattr(ident, "identifiability_factor", 0.1)
     clean = ident.identify(points)
     assert not clean.low_confidence and "failed" not in clean.summary
     solve = ident.model_boundary
 
-    def failing_off_mid(location, level, b_values):
-        if location != 0.5:
+    def failing_off_truth(location, level, b_values):
+        if location != 0.3:
             raise ConvergenceError("forced failure")
         return solve(location, level, b_values)
 
-    monkeypatch.setattr(ident, "model_boundary", failing_off_mid)
+    monkeypatch.setattr(ident, "model_boundary", failing_off_truth)
     flagged = ident.identify(points)
-    assert flagged.best_location == 0.5 and flagged.low_confidence
+    assert flagged.best_location == 0.3 and flagged.low_confidence
     assert "model Hopf solve failed at x = " in flagged.summary
 
-    def failing_at_mid(location, level, b_values):
+    def failing_everywhere(location, level, b_values):
         raise ConvergenceError("forced failure")
 
-    monkeypatch.setattr(ident, "model_boundary", failing_at_mid)
-    with pytest.raises(BifmorphError, match="best-fitting candidate x = 0.5"):
+    monkeypatch.setattr(ident, "model_boundary", failing_everywhere)
+    with pytest.raises(BifmorphError, match="best-fitting candidate x = 0.3"):
         ident.identify(points)

@@ -961,8 +961,10 @@ class PanelDamageIdentifier:
         """Candidates to refine: the ``refine_candidates`` best eligible ones by linear chi2.
 
         The cut is extended over candidates within :data:`TIE_CHI2` of the last
-        one taken, so that which candidates are refined never hinges on how
-        rounding orders two (near-)equal chi-squares.
+        one taken (up to twice ``refine_candidates``, which bounds the cost when
+        uninformative points fit everywhere alike), so that which candidates
+        are refined does not hinge on how rounding orders two (near-)equal
+        chi-squares.
         """
         eligible = [j for j in range(len(chi2)) if identifiable[j]
                     and MIN_REFINE_LEVEL <= levels[j] <= MAX_REFINE_LEVEL
@@ -971,7 +973,8 @@ class PanelDamageIdentifier:
         if len(eligible) <= self.refine_candidates or self.refine_candidates == 0:
             return eligible[: self.refine_candidates]
         last = chi2[eligible[self.refine_candidates - 1]]
-        return [j for j in eligible if chi2[j] <= last + TIE_CHI2]
+        tied = [j for j in eligible if chi2[j] <= last + TIE_CHI2]
+        return tied[: 2 * self.refine_candidates]
 
     def _best(self, chi2, levels) -> int:
         """Index of the best candidate.
