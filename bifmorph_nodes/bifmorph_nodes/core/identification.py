@@ -732,10 +732,10 @@ class PanelDamageIdentifier:
             f"loop {self.loop.describe()}: its first instability at b = {b:g} (a = {a:.4g}) is "
             f"a mode at omega = {crit.frequency:.4g} rad/tau, not the panel's flutter mode "
             f"(omega below {self._flutter_frequency_limit:.4g}); the identifier needs a loop "
-            f"that goes unstable through flutter first: a shorter control period (measured "
-            f"on the healthy m = 80 panel, b in [-4, 4]: h <= {FLUTTER_FIRST_MAX_PERIOD['zoh']:g} "
-            f"with hold 'zoh', h <= {FLUTTER_FIRST_MAX_PERIOD['integrator']:g} with hold "
-            f"'integrator')")
+            f"that goes unstable through flutter first: a shorter control period or less "
+            f"latency (measured on the healthy m = 80 panel without latency, b in [-4, 4]: "
+            f"h <= {FLUTTER_FIRST_MAX_PERIOD['zoh']:g} with hold 'zoh', "
+            f"h <= {FLUTTER_FIRST_MAX_PERIOD['integrator']:g} with hold 'integrator')")
 
     def _sensitivity(self, a: float, b: float, crit: CriticalEigenvalue) -> np.ndarray:
         """``da/dlevel`` at every candidate, on the identifier's own loop."""

@@ -18,7 +18,8 @@ computed once per plant and loop (:func:`loop_matrices`, cached) and every
 new ``(a, b)`` costs one eigenvalue problem. Gradients of the growth rate
 with respect to ``(a, b)`` come from the left and right eigenvectors (first-order
 eigenvalue perturbation), which is what Newton and the continuation in
-:mod:`.boundary` use.
+:mod:`.boundary` use; :func:`stiffness_row_sensitivities` gives the same for
+changes of the plant's stiffness (damage), on the loop's own map.
 
 The critical eigenvalue is the one with the largest growth rate over the
 whole spectrum -- no filtering by frequency: the sampled loop at
