@@ -127,11 +127,11 @@ TIE_CHI2 = 0.01
 TIE_LEVEL = 1e-9
 
 
-#: Largest control period (per hold, 1e-4 steps) at which the healthy m = 80 panel's
-#: sampled loop still goes unstable through flutter (omega ~ 30) first at every b in
-#: [-4, 4]; measured by Hopf solves and the critical frequency. At h = 0.0018 mode 3
-#: (omega ~ 89) goes first at b = 4 (both holds), at h = 0.0021 already at b = 0; b = -4
-#: keeps flutter first up to h = 0.002 (integrator).
+#: Largest control period (per hold) at which the healthy m = 80 panel's sampled loop
+#: (no latency) still goes unstable through flutter (omega ~ 30) first at every b in
+#: [-4, 4]; measured by Hopf solves and the critical frequency. Mode 3 (omega ~ 89)
+#: goes first at b = 4 from h = 0.00175 (integrator; 0.0018 both holds), at b = 0 from
+#: h = 0.002 (zoh) / 0.0021 (integrator); b = -4 keeps flutter first to h = 0.002.
 FLUTTER_FIRST_MAX_PERIOD = {"zoh": 0.0017, "integrator": 0.0017}
 
 
