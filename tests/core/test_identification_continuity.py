@@ -124,3 +124,25 @@ def test_a_failed_model_solve_is_flagged_not_kept_as_a_linear_fit(monkeypatch):
     monkeypatch.setattr(ident, "model_boundary", failing_everywhere)
     with pytest.raises(BifmorphError, match="best-fitting candidate x = 0.3"):
         ident.identify(points)
+
+
+def test_no_choice_hinges_on_how_rounding_orders_near_equal_numbers():
+    """The refine cut and the least-damage rule among tied fits, swapped by 1e-12."""
+    ident = identifier_for(0.001)
+    n = len(ident.locations)
+    identifiable = np.ones(n, dtype=bool)
+    levels = np.full(n, 0.2)
+    chi2 = np.full(n, 100.0)
+    chi2[[5, 9, 20]] = [0.0, 1.0, 1.0 + 1e-12]
+    swapped = chi2.copy()
+    swapped[[9, 20]] = chi2[[20, 9]]
+    first = ident._refine_order(chi2, levels, identifiable, window=50.0)
+    second = ident._refine_order(swapped, levels, identifiable, window=50.0)
+    assert sorted(first) == sorted(second) and {5, 9, 20} <= set(first)
+    tied = np.full(n, 100.0)
+    tied[[3, 7]] = [0.0, 0.005]
+    near = levels.copy()
+    near[[3, 7]] = [0.1, 0.1 + 1e-13]
+    flipped = levels.copy()
+    flipped[[3, 7]] = [0.1 + 1e-13, 0.1]
+    assert ident._best(tied, near) == ident._best(tied, flipped) == 3
