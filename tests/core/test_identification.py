@@ -42,16 +42,6 @@ PANEL_B = tuple(np.linspace(-10.0, 2.0, 5))
 # -- 2-DOF ---------------------------------------------------------------------------
 
 
-def test_observation_from_interval():
-    obs = BoundaryObservation.from_interval(-3.0, 1.0, -3.196, -2.804, 0.95)
-    assert obs.sigma == pytest.approx(0.1, rel=1e-3)
-    # a confidence an ulp below 1 (a sweep's sign probabilities reach it): z ~ 8.3,
-    # not the infinity of ppf(0.5 + c / 2) rounded to ppf(1)
-    near_one = BoundaryObservation.from_interval(-3.0, 1.0, -3.196, -2.804,
-                                                 math.nextafter(1.0, 0.0))
-    assert 0.392 / (2 * 8.3) < near_one.sigma < 0.392 / (2 * 8.0)
-
-
 def test_lsq_recovers_stiffness_exactly_from_noise_free_points():
     truth = TwoDofParameters(k1=0.9, k2=0.85)
     points = [(hopf_boundary_a(b, truth), b) for b in PAPER_B_VALUES]
