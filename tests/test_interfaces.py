@@ -40,11 +40,11 @@ MESSAGE_FIELDS = {
                       'control_period',
                       'sensor_location', 'actuator_location', 'index'],
     'DamageRegion': ['location', 'width', 'level'],
-    'DamageEstimate': ['header', 'method', 'scenario', 'locations', 'levels', 'level_std',
-                       'identifiable', 'best_location', 'best_location_std', 'best_level',
-                       'best_level_std', 'identifiable_set', 'damage_detected',
-                       'low_confidence', 'residual', 'points_used', 'boundary_shift',
-                       'summary'],
+    'DamageEstimate': ['header', 'method', 'status', 'reason', 'scenario', 'locations',
+                       'levels', 'level_std', 'identifiable', 'best_location',
+                       'best_location_std', 'best_level', 'best_level_std', 'identifiable_set',
+                       'damage_detected', 'low_confidence', 'residual', 'points_used',
+                       'boundary_shift', 'summary'],
 }
 
 #: (request fields, response fields) of every service.
@@ -65,7 +65,8 @@ CONSTANTS = {
                         'PHASE_CONFIRMING': 3, 'PHASE_RECOVERING': 4, 'PHASE_DONE': 5,
                         'PHASE_ABORTED': 6},
     'BoundaryPoint': {'KIND_HOPF': 0, 'KIND_PITCHFORK': 1, 'KIND_FOLD': 2},
-    'DamageEstimate': {'METHOD_MODEL_BASED': 0, 'METHOD_MODEL_LESS': 1},
+    'DamageEstimate': {'METHOD_MODEL_BASED': 0, 'METHOD_MODEL_LESS': 1, 'STATUS_OK': 0,
+                       'STATUS_FAILED': 1},
 }
 
 

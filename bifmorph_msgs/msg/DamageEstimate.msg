@@ -6,8 +6,16 @@
 uint8 METHOD_MODEL_BASED=0  # fit of the panel model's boundary to the measured points
 uint8 METHOD_MODEL_LESS=1   # comparison with a healthy baseline boundary only
 
+# status
+uint8 STATUS_OK=0           # the estimate below is valid
+uint8 STATUS_FAILED=1       # the estimator failed on these points: reason says why; the
+                            # numbers are NaN, the arrays empty, damage_detected false,
+                            # low_confidence true, points_used the points it failed on
+
 std_msgs/Header header
 uint8 method                # one of METHOD_* above
+uint8 status                # one of STATUS_* above
+string reason               # STATUS_FAILED: the error (empty when STATUS_OK)
 string scenario             # damage scenario the data came from
 float64[] locations         # candidate damage locations (nondimensional, X/l)
 float64[] levels            # estimated loss 1 - S_r at each location (dimensionless)

@@ -81,12 +81,16 @@ def measured_point_to_msg(point, *, index: int, scenario: str, control_period: f
         actuator_location=actuator_location, index=index)
 
 
+def _method_to_msg(method: str) -> int:
+    return (DamageEstimateMsg.METHOD_MODEL_LESS if method == METHOD_MODEL_LESS
+            else DamageEstimateMsg.METHOD_MODEL_BASED)
+
+
 def estimate_to_msg(result, *, scenario: str, msg: DamageEstimateMsg | None = None
                     ) -> DamageEstimateMsg:
     """A ``DamageEstimate`` message for a :class:`core.identification.DamageEstimateResult`."""
     msg = msg if msg is not None else DamageEstimateMsg()
-    msg.method = (DamageEstimateMsg.METHOD_MODEL_LESS if result.method == METHOD_MODEL_LESS
-                  else DamageEstimateMsg.METHOD_MODEL_BASED)
+    msg.method = _method_to_msg(result.method)
     msg.scenario = scenario
     msg.locations = [float(x) for x in result.locations]
     msg.levels = [float(x) for x in result.levels]
@@ -103,4 +107,22 @@ def estimate_to_msg(result, *, scenario: str, msg: DamageEstimateMsg | None = No
     msg.points_used = int(result.points_used)
     msg.boundary_shift = float(result.boundary_shift)
     msg.summary = result.summary
+    msg.status = DamageEstimateMsg.STATUS_OK
+    msg.reason = ""
     return msg
+
+
+def failed_estimate_msg(method: str, reason: str, *, scenario: str, points_used: int
+                        ) -> DamageEstimateMsg:
+    """A ``STATUS_FAILED`` estimate: ``method`` failed on ``points_used`` points.
+
+    The numbers are NaN and the arrays empty (no estimate exists); ``reason``
+    and the summary say why.
+    """
+    nan = math.nan
+    return DamageEstimateMsg(
+        method=_method_to_msg(method),
+        status=DamageEstimateMsg.STATUS_FAILED, reason=reason, scenario=scenario,
+        best_location=nan, best_location_std=nan, best_level=nan, best_level_std=nan,
+        damage_detected=False, low_confidence=True, residual=nan, points_used=int(points_used),
+        boundary_shift=nan, summary=f"{method} estimate failed: {reason}")

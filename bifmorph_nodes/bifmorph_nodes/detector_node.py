@@ -10,12 +10,18 @@ and, after every new point, publishes on ``detector/estimate``:
 * a model-less estimate, when a measured healthy baseline is given
   (``baseline_file``: JSON points of a previous run, e.g. the ``points`` of
   ``bifmorph demo``'s summary, or a bag holding ``boundary/points``).
+
+Every point the scheduler publishes is used (confidence 1 or NaN, unconfirmed:
+the core's rule, ``as_observations`` and ``flag_unconfirmed``); a malformed one
+is ignored with a warning. An estimator that fails publishes ``STATUS_FAILED``
+with the error as ``reason`` (the numbers NaN), and the detector goes on with
+the next point.
 """
 from __future__ import annotations
 
 import json
-import math
 import time
+import traceback
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -26,12 +32,15 @@ from bifmorph_msgs.msg import BoundaryPoint, DamageEstimate
 
 from . import topics
 from .bag.reader import BagError, open_bag
-from .conversions import estimate_to_msg
+from .conversions import estimate_to_msg, failed_estimate_msg
 from .core.identification import (
+    METHOD_MODEL_BASED,
+    METHOD_MODEL_LESS,
     BoundaryObservation,
     PanelDamageIdentifier,
     as_observations,
     compare_boundaries,
+    flag_unconfirmed,
 )
 from .core.stability import SampledLoop
 from .core.validation import BifmorphError, ParameterError
@@ -82,9 +91,6 @@ def load_baseline(path: str) -> tuple[BoundaryObservation, ...]:
         if not isinstance(points, list) or not all(isinstance(p, dict) for p in points):
             raise ParameterError(f"baseline_file {path!r} must hold a list of points")
         points = [SimpleNamespace(**p) for p in points]
-    for point in points:
-        if not 0 < getattr(point, "confidence_level", 0.95) < 1:  # NaN from a ramp sweep
-            point.confidence_level = 0.95
     try:
         return as_observations(points, name=f"baseline_file {path!r}")
     except ParameterError as error:
@@ -117,43 +123,57 @@ class DetectorNode(Node):
         key = (msg.scenario, msg.index, msg.b, msg.a)
         if key in self._points:
             return
-        if not (math.isfinite(msg.a) and math.isfinite(msg.b) and msg.a_upper > msg.a_lower):
-            self.get_logger().warning(f"ignoring malformed boundary point: a={msg.a}, b={msg.b}, "
-                                      f"interval [{msg.a_lower}, {msg.a_upper}]")
+        try:  # the core's rule for a published point (confidence 1 or NaN, unconfirmed: fine)
+            as_observations([msg])
+        except ParameterError as error:
+            self.get_logger().warning(
+                f"ignoring malformed boundary point: a={msg.a}, b={msg.b}, interval "
+                f"[{msg.a_lower}, {msg.a_upper}], confidence {msg.confidence_level}: {error}")
             return
-        if not 0 < msg.confidence_level < 1:  # e.g. NaN from the ramp strategy
-            msg.confidence_level = 0.95
         self._points[key] = msg
         self.get_logger().info(f"point {len(self._points)}: b = {msg.b:g}, a = {msg.a:.3f}")
         self._estimate()
 
+    def _panel_identifier(self, points: list[BoundaryPoint]) -> PanelDamageIdentifier:
+        """The identifier of the points' loop (one control period for all of them)."""
+        periods = sorted({p.control_period for p in points})
+        if len(periods) > 1:
+            raise ParameterError(f"the boundary points come from loops with control periods "
+                                 f"{periods}: one estimate needs one loop")
+        if self._identifier is None or self._identifier.loop.period != periods[0]:
+            self._identifier = PanelDamageIdentifier(self._cfg["panel"],
+                                                     SampledLoop(periods[0]))
+        return self._identifier
+
     def _estimate(self) -> None:
+        """Publish every estimator's answer, or its failure (``STATUS_FAILED``, the reason)."""
         points = list(self._points.values())
         if len(points) < self._cfg["min_points"]:
             return
         scenario = points[-1].scenario
-        started = time.monotonic()
-        try:
-            if self._identifier is None:
-                loop = SampledLoop(points[-1].control_period)
-                self._identifier = PanelDamageIdentifier(self._cfg["panel"], loop)
-            results = [self._identifier.identify(points)]
-            if self._cfg["baseline"]:
-                results.append(compare_boundaries(points, self._cfg["baseline"]))
-        except BifmorphError as error:
-            self.get_logger().error(f"estimate failed with {len(points)} points: {error}")
-            return
-        unconfirmed = sum(not p.confirmed for p in points)
-        for result in results:
-            msg = estimate_to_msg(result, scenario=scenario)
-            if unconfirmed:  # e.g. sensor noise: the sweep's confirmation disagreed
-                msg.low_confidence = True
-                msg.summary += f" (low confidence: {unconfirmed} unconfirmed boundary points)"
+        observations = as_observations(points)  # each was checked on arrival
+        estimators = {METHOD_MODEL_BASED: lambda: flag_unconfirmed(
+            self._panel_identifier(points).identify(observations), observations)}
+        if self._cfg["baseline"]:
+            estimators[METHOD_MODEL_LESS] = lambda: compare_boundaries(
+                observations, self._cfg["baseline"])
+        for method, estimator in estimators.items():
+            started = time.monotonic()
+            try:
+                msg = estimate_to_msg(estimator(), scenario=scenario)
+            except BifmorphError as error:  # a fit that fails says so, and the detector goes on
+                msg = failed_estimate_msg(method, str(error), scenario=scenario,
+                                          points_used=len(points))
+            except (ArithmeticError, ValueError) as error:  # numerics that did not say why
+                self.get_logger().error(traceback.format_exc())
+                msg = failed_estimate_msg(method, f"{type(error).__name__}: {error}",
+                                          scenario=scenario, points_used=len(points))
             msg.header.stamp = self.get_clock().now().to_msg()
             self._publisher.publish(msg)
-            self.get_logger().info(f"[{result.method}] {result.summary}")
-        self.get_logger().info(f"estimated from {len(points)} points in "
-                               f"{time.monotonic() - started:.1f} s")
+            log = (self.get_logger().info if msg.status == DamageEstimate.STATUS_OK
+                   else self.get_logger().error)
+            log(f"[{method}] {msg.summary} ({len(points)} points, "
+                f"{time.monotonic() - started:.1f} s)")
 
 
 def main(args=None):

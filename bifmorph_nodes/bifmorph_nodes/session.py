@@ -56,8 +56,28 @@ class SessionResult:
     wall_time: float = 0.0
     max_abs_displacement: float = 0.0
     plant_faults: list[str] = field(default_factory=list)
+    #: "method: reason" of every estimate the detector published as failed.
+    estimate_failures: list[str] = field(default_factory=list)
     exit_codes: dict[str, int] = field(default_factory=dict)
     output_dir: str = ""
+
+    @property
+    def answered(self) -> bool:
+        """The detector has answered every point so far.
+
+        A failed estimate is an answer too (``STATUS_FAILED``, its reason in
+        :attr:`failed_estimates`): once the sweep is over the session stops
+        instead of waiting for an estimate that will not come. While the sweep
+        runs a failure does not stop it (a later point may make the fit possible).
+        """
+        n = len(self.points)
+        return n == 0 or any(e["points_used"] >= n for e in self.estimates.values())
+
+    @property
+    def failed_estimates(self) -> dict[str, str]:
+        """Method -> reason of every estimator whose latest answer is a failure."""
+        return {method: e["reason"] for method, e in self.estimates.items()
+                if e.get("status") == DamageEstimate.STATUS_FAILED}
 
     @property
     def steps_per_second(self) -> float:
@@ -93,7 +113,11 @@ class _Watcher:
     def _on_estimate(self, msg):
         method = _METHODS.get(msg.method, str(msg.method))
         self.result.estimates[method] = message_fields(msg)
-        self.progress(f"estimate ({method}, {msg.points_used} points): {msg.summary}")
+        if msg.status == DamageEstimate.STATUS_FAILED:
+            self.result.estimate_failures.append(f"{method}: {msg.reason}")
+            self.progress(f"estimate FAILED ({method}, {msg.points_used} points): {msg.reason}")
+        else:
+            self.progress(f"estimate ({method}, {msg.points_used} points): {msg.summary}")
 
     def _on_status(self, msg):
         if msg.phase != self.phase:
@@ -109,11 +133,9 @@ class _Watcher:
             r.plant_faults.append(msg.fault)
 
     def finished(self) -> bool:
-        """Sweep over, and the detector has answered the last point."""
-        if self.phase not in _FINAL_PHASES:
-            return False
-        n = len(self.result.points)
-        return n == 0 or any(e["points_used"] >= n for e in self.result.estimates.values())
+        """Sweep over, and the detector has answered the last point
+        (:attr:`SessionResult.answered`)."""
+        return self.phase in _FINAL_PHASES and self.result.answered
 
 
 def run_interrogation(scenario: str = "healthy", *, overrides: dict | None = None,
@@ -166,6 +188,10 @@ def run_interrogation(scenario: str = "healthy", *, overrides: dict | None = Non
                 if dead:
                     progress(f"stopping: node(s) exited early: {dead}")
                     break
+            else:
+                for method, reason in result.failed_estimates.items():
+                    progress(f"stopping: the detector's {method} estimate failed on the last "
+                             f"point: {reason}")
             result.wall_time = time.monotonic() - started
             for _ in range(5):  # the last status and estimate messages in flight
                 executor.spin_once(timeout_sec=0.05)

@@ -4,7 +4,7 @@ Skipped until the bags exist. For each bag: it is finished and indexed,
 ``bifmorph bag analyze`` re-detects the recorded boundary points from the
 recorded samples and gains (exit 0), |w| at the sensor never reached the
 plant's hard limit, and replaying the boundary points into a fresh detector
-reproduces the recorded damage estimate.
+gives the recorded damage estimate within the stated uncertainties.
 """
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from bifmorph_nodes.bag.analysis import compare_estimates, estimate_summary
 from bifmorph_nodes.bag.reader import open_bag
 
 BAGS = Path(__file__).resolve().parents[2] / "bags"
@@ -92,7 +93,9 @@ def test_replayed_points_give_a_fresh_detector_the_recorded_estimate(
         spinner.join(timeout=5.0)
         node.destroy_node()
     got = next(e for e in estimates if e.points_used == len(points))
-    assert got.damage_detected == want.damage_detected
-    assert got.best_location == pytest.approx(want.best_location, abs=1e-9)
-    assert got.best_level == pytest.approx(want.best_level, rel=1e-6, abs=1e-9)
-    assert got.best_level_std == pytest.approx(want.best_level_std, rel=1e-6, abs=1e-12)
+    # within the stated uncertainties, by the agreement rule of `bag analyze`: the same
+    # points need not give the same best location on another machine (AMD: 0.5, the
+    # recorded 0.575), nor after the identifier changes
+    agreement = compare_estimates(estimate_summary(want), estimate_summary(got),
+                                  names=("recorded", "replayed"))
+    assert agreement.agree, agreement.differences

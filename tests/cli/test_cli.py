@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import math
 import subprocess
 import sys
 
@@ -163,6 +164,79 @@ def test_identify_model_less_grades_a_uniform_shift(capsys, tmp_path):
                    "--baseline", str(tmp_path / "base.json"), "--shift-per-level", "-1")
     assert out["boundary_shift"] == pytest.approx(-0.10, abs=1e-9)
     assert out["best_level"] == pytest.approx(0.10, abs=1e-9) and out["damage_detected"]
+
+
+#: Healthy sampled-loop boundary at b = -2, 0, 2 for h = 0.001 (the demo's
+#: ``predicted_points``, rounded): inputs only, the fit itself is replaced below.
+DEMO_POINTS = ((-2.0, -445.49), (0.0, -461.51), (2.0, -478.53))
+
+
+def _demo_points_file(path, period):
+    """points.json as ``bifmorph demo`` writes it: the scheduler's message conversion,
+    the session's record of each message, the demo's writer. The points carry what a
+    sweep publishes: confidence exactly 1, an unconfirmed point, a ramp point
+    (confidence NaN), subcritical false."""
+    from bifmorph_nodes.cli.demo import write_points
+    from bifmorph_nodes.conversions import measured_point_to_msg
+    from bifmorph_nodes.core.sweep import MeasuredBoundaryPoint
+    from bifmorph_nodes.session import message_fields
+
+    kinds = [dict(confidence_level=1.0, confirmed=True, strategy="margin"),
+             dict(confidence_level=0.9999, confirmed=False, strategy="margin"),
+             dict(confidence_level=math.nan, confirmed=True, strategy="ramp")]
+    records = []
+    for index, ((b, a), kind) in enumerate(zip(DEMO_POINTS, kinds, strict=True)):
+        half = 2.5e-4 * abs(a)    # a sweep's bracket: ~0.05 % of |a| wide
+        point = MeasuredBoundaryPoint(a=a, b=b, a_lower=a - half, a_upper=a + half,
+                                      frequency=31.7, amplitude=0.06, subcritical=False,
+                                      probes=8, sim_time=40.0, **kind)
+        records.append(message_fields(measured_point_to_msg(
+            point, index=index, scenario="healthy", control_period=period,
+            sensor_location=0.5, actuator_location=0.5)))
+    write_points(path, records)
+
+
+class _RecordingIdentifier:
+    """Stands in for PanelDamageIdentifier (whose fit has its own tests and costs
+    minutes here): keeps what the CLI hands it and answers a fixed estimate."""
+
+    calls: list = []
+
+    def __init__(self, params, loop):
+        self.loop = loop
+
+    def identify(self, points):
+        from bifmorph_nodes.core.identification import DamageEstimateResult
+
+        self.calls.append((self.loop, tuple(points)))
+        return DamageEstimateResult(
+            method="model-based", locations=(0.5,), levels=(0.0,), level_std=(0.01,),
+            identifiable=(True,), best_location=0.5, best_location_std=0.1, best_level=0.0,
+            best_level_std=0.01, identifiable_set=(0.5,), damage_detected=False,
+            low_confidence=False, residual=0.0, points_used=len(points), boundary_shift=0.0,
+            summary="no damage detected")
+
+
+def test_identify_takes_every_point_of_the_demo_file(capsys, tmp_path, monkeypatch):
+    from bifmorph_nodes.cli import identify
+
+    path = tmp_path / "points.json"
+    _demo_points_file(path, 0.001)
+    assert "NaN" not in path.read_text()   # strict JSON: the ramp's NaN is null
+    monkeypatch.setattr(_RecordingIdentifier, "calls", [])
+    monkeypatch.setattr(identify, "PanelDamageIdentifier", _RecordingIdentifier)
+    # the README's command (no --period: the points carry their loop)
+    out = run_json(capsys, "identify", "--points", str(path))
+    ((loop, observations),) = _RecordingIdentifier.calls
+    assert loop.sampled and loop.period == 0.001 and out["loop"].startswith("sampled h=0.001")
+    assert [o.confirmed for o in observations] == [True, False, True]
+    for (b, a), o in zip(DEMO_POINTS, observations, strict=True):  # a 95 % interval each
+        assert (o.b, o.a) == (b, a) and o.sigma == pytest.approx(5e-4 * abs(a) / 3.919928)
+    assert out["low_confidence"] and "1 unconfirmed boundary points" in out["summary"]
+    # the model-less comparison (no model: not replaced) takes the same file
+    less = run_json(capsys, "identify", "--points", str(path), "--baseline", str(path))
+    assert less["points_used"] == 3 and less["boundary_shift"] == pytest.approx(0, abs=1e-12)
+    assert less["low_confidence"] and not less["damage_detected"]
 
 
 # -- paper ---------------------------------------------------------------------------

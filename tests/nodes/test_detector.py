@@ -46,3 +46,36 @@ def test_detector_refuses_bad_start_up_parameters(ros_domain_id):
     assert_start_up_refused("detector", [
         ({"sensor_location": 0.0}, ["x_s (sensor_location) must lie in (0, 1), got 0"]),
     ], ros_domain_id)
+
+
+def test_a_failed_estimate_is_published_with_its_reason_and_the_detector_goes_on(
+        node_process, probe):
+    from bifmorph_msgs.msg import DamageEstimate
+    from bifmorph_nodes.detector_node import ESTIMATE_QOS
+
+    detector = node_process("detector")
+    detector.wait_for_graph("detector", publishers=[topics.ESTIMATE],
+                            subscribers=[topics.BOUNDARY])
+    estimates = probe.collect(DamageEstimate, topics.ESTIMATE, ESTIMATE_QOS)
+    points = probe.publisher(BoundaryPoint, topics.BOUNDARY, topics.BOUNDARY_QOS)
+    probe.wait_for_subscribers(points)
+    # points the scheduler can publish (confidence exactly 1, unconfirmed, a ramp's NaN),
+    # on a loop the detector refuses: control_period 0, the message's default
+    for index, (b, confidence, confirmed) in enumerate([(-2.0, 1.0, False),
+                                                        (2.0, math.nan, True)]):
+        a = -468.0 - 9.0 * b
+        points.publish(BoundaryPoint(a=a, b=b, a_lower=a - 0.2, a_upper=a + 0.2,
+                                     confidence_level=confidence, confirmed=confirmed,
+                                     scenario="refused", index=index))
+        assert probe.spin_until(lambda n=index + 1: any(e.points_used == n for e in estimates),
+                                timeout=30.0), detector.log()[-2000:]
+    assert "ignoring malformed boundary point" not in detector.log()
+    assert [e.points_used for e in estimates] == [1, 2]
+    for failed in estimates:
+        assert failed.status == DamageEstimate.STATUS_FAILED
+        assert failed.method == DamageEstimate.METHOD_MODEL_BASED
+        assert "period" in failed.reason and "0" in failed.reason, failed.reason
+        assert failed.reason in failed.summary and failed.scenario == "refused"
+        assert math.isnan(failed.best_level) and not failed.damage_detected
+    assert detector.running
+    assert detector.interrupt(timeout=2.0) == 0

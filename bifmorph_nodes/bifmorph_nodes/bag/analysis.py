@@ -16,12 +16,14 @@ From the bag's messages (found by type, so any namespace works):
    loop (``h``, ``x_s``, ``x_a``) the recorded points carry.
 
 The result says whether recorded and re-detected points agree within their
-intervals, and the estimates within their standard deviations.
+intervals, and the estimates within their standard deviations
+(:func:`compare_estimates`: level and location within :data:`AGREEMENT_K`
+combined sigmas), naming what differs.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -32,11 +34,16 @@ SENSOR_TYPE = "bifmorph_msgs/msg/SensorSample"
 GAINS_TYPE = "bifmorph_msgs/msg/FeedbackGains"
 BOUNDARY_TYPE = "bifmorph_msgs/msg/BoundaryPoint"
 ESTIMATE_TYPE = "bifmorph_msgs/msg/DamageEstimate"
+#: DamageEstimate.STATUS_OK / STATUS_FAILED (the bag is read without rclpy).
+STATUS_OK, STATUS_FAILED = 0, 1
 
-#: Two-sided 95 % normal quantile: estimates agree within this many combined sigmas.
-AGREEMENT_Z = 1.96
-#: An estimate whose set of consistent locations is larger has not resolved the location.
-RESOLVED_LOCATIONS = 3
+#: Two estimates agree when level and location each differ by at most this many
+#: combined standard deviations (``hypot`` of both; the two estimates come from the
+#: same record, so their errors are correlated and the combined sigma is an upper
+#: bound). 3 is the detector's own DETECTION_Z: a level difference the detector
+#: would not call damage is not a disagreement; and two honest estimates with
+#: independent normal errors differ by more in 0.27 % of cases (exit code 3 then).
+AGREEMENT_K = 3.0
 #: ``b`` values closer than this are the same sweep line.
 B_MATCH = 1e-9
 #: A probe needs at least this many samples in its window to be measured.
@@ -59,7 +66,12 @@ class Probe:
 
 @dataclass(frozen=True)
 class Point:
-    """A boundary point: ``a`` at ``b`` with its interval ``[a_lower, a_upper]``."""
+    """A boundary point: ``a`` at ``b`` with its interval ``[a_lower, a_upper]``.
+
+    ``confirmed``: false when the sweep's confirmation disagreed with the
+    recorded point's bracket; a re-detected point inherits it from the
+    recorded point of its ``b`` (the same sweep line).
+    """
 
     b: float
     a: float
@@ -67,6 +79,8 @@ class Point:
     a_upper: float
     frequency: float = math.nan
     probes: int = 0
+    confidence_level: float = math.nan
+    confirmed: bool = True
 
 
 @dataclass(frozen=True)
@@ -87,7 +101,7 @@ class PointComparison:
 
 @dataclass(frozen=True)
 class EstimateSummary:
-    """The fields of a damage estimate that are compared."""
+    """The fields of a damage estimate that are compared (:func:`compare_estimates`)."""
 
     method: str
     damage_detected: bool
@@ -98,32 +112,98 @@ class EstimateSummary:
     identifiable_set: tuple = ()
     points_used: int = 0
     summary: str = ""
+    locations: tuple = ()
+    levels: tuple = ()
+    level_std: tuple = ()
+    low_confidence: bool = False
+    failed: bool = False
+    reason: str = ""
+
+    def level_at(self, location: float) -> tuple[float, float] | None:
+        """(level, std) fitted at candidate ``location``; None if it is no candidate."""
+        for x, level, std in zip(self.locations, self.levels, self.level_std, strict=False):
+            if _same_location(x, location):
+                return level, std
+        if _same_location(self.best_location, location):
+            return self.best_level, self.best_level_std
+        return None
 
 
-def estimates_agree(a: EstimateSummary, b: EstimateSummary) -> bool:
-    """Same verdict; when damage is found, level within :data:`AGREEMENT_Z` combined
-    sigmas and each best location inside the other's identifiable set (or within
-    the combined location sigmas)."""
-    if a.damage_detected != b.damage_detected:
-        return False
-    if not a.damage_detected:
-        return True
+def _same_location(x: float, y: float) -> bool:
+    # candidates are nodes k/m, the same numbers on every machine; NaN: model-less
+    return abs(x - y) < 1e-9 or (math.isnan(x) and math.isnan(y))
 
-    def inside(x, values):
-        return any(abs(x - v) < 1e-9 for v in values)
 
-    if max(len(a.identifiable_set), len(b.identifiable_set)) > RESOLVED_LOCATIONS:
-        # the location is not resolved (e.g. one b value): the best level then only
-        # says which candidate won, so agreeing means sharing consistent locations
-        return any(inside(x, b.identifiable_set) for x in a.identifiable_set)
-    level_ok = abs(a.best_level - b.best_level) <= AGREEMENT_Z * math.hypot(
-        a.best_level_std, b.best_level_std)
+@dataclass(frozen=True)
+class EstimateAgreement:
+    """Whether two estimates agree, and what differs (empty when they agree)."""
 
-    location_ok = (inside(a.best_location, b.identifiable_set)
-                   or inside(b.best_location, a.identifiable_set)
-                   or abs(a.best_location - b.best_location) <= AGREEMENT_Z * math.hypot(
-                       a.best_location_std, b.best_location_std))
-    return level_ok and location_ok
+    differences: tuple[str, ...] = ()
+
+    @property
+    def agree(self) -> bool:
+        return not self.differences
+
+
+def compare_estimates(first: EstimateSummary, second: EstimateSummary,
+                      names: tuple[str, str] = ("recorded", "re-detected"),
+                      k: float = AGREEMENT_K) -> EstimateAgreement:
+    """Agreement within the stated uncertainties; names every quantity that differs.
+
+    - status: a failed estimate agrees with nothing;
+    - the damage verdict must be the same;
+    - level: at each estimate's best location (both fit every candidate), the
+      two levels there differ by at most ``k`` combined sigmas
+      (``hypot(std1, std2)``). Comparing at the same location matters: when
+      the data do not resolve the location, the best levels of two different
+      candidates are not the same quantity;
+    - location (when both detect damage): the best locations differ by at
+      most ``k`` combined location sigmas, or each lies in the other's
+      identifiable set (the locations the other's data cannot tell apart).
+    """
+    n1, n2 = names
+    failures = [f"{name} estimate failed: {e.reason}"
+                for name, e in ((n1, first), (n2, second)) if e.failed]
+    if failures:
+        return EstimateAgreement(tuple(failures))
+    if first.method != second.method:
+        return EstimateAgreement((f"method: {n1} {first.method}, {n2} {second.method}",))
+    differences = []
+    if first.damage_detected != second.damage_detected:
+        def verdict(e):
+            return "damage detected" if e.damage_detected else "no damage"
+        differences.append(f"damage verdict: {n1} {verdict(first)}, {n2} {verdict(second)}")
+    where = [first.best_location]
+    if not _same_location(first.best_location, second.best_location):
+        where.append(second.best_location)
+    pairs = [(f" at x = {x:.4f}" if math.isfinite(x) else "", first.level_at(x),
+              second.level_at(x)) for x in where]
+    pairs = [pair for pair in pairs if None not in pair]
+    if not pairs:  # no per-location levels: only the best levels can be compared
+        pairs = [(" (best, at different locations)", (first.best_level, first.best_level_std),
+                  (second.best_level, second.best_level_std))]
+    for at, (l1, s1), (l2, s2) in pairs:
+        if math.isnan(l1) and math.isnan(l2):  # model-less without a calibration
+            continue
+        combined = math.hypot(s1, s2)
+        if not abs(l1 - l2) <= k * combined:
+            differences.append(
+                f"level{at}: {n1} {l1:.4f} +- {s1:.4f}, {n2} {l2:.4f} +- {s2:.4f} (differ by "
+                f"{abs(l1 - l2) / combined:.1f} combined sigmas > {k:g})")
+    if first.damage_detected and second.damage_detected and math.isfinite(
+            first.best_location) and math.isfinite(second.best_location):
+        x1, x2 = first.best_location, second.best_location
+        combined = math.hypot(first.best_location_std, second.best_location_std)
+        close = abs(x1 - x2) <= k * combined
+        in_sets = (any(_same_location(x1, v) for v in second.identifiable_set)
+                   and any(_same_location(x2, v) for v in first.identifiable_set))
+        if not (close or in_sets):
+            differences.append(
+                f"best location: {n1} x = {x1:.4f} +- {first.best_location_std:.4f}, {n2} "
+                f"x = {x2:.4f} +- {second.best_location_std:.4f} (differ by "
+                f"{abs(x1 - x2) / combined:.1f} combined sigmas > {k:g}, and not each in the "
+                f"other's identifiable set)")
+    return EstimateAgreement(tuple(differences))
 
 
 @dataclass(frozen=True)
@@ -141,10 +221,16 @@ class AnalysisResult:
         return all(p.agree for p in self.points)
 
     @property
-    def estimates_agree(self) -> bool | None:
+    def estimate_agreement(self) -> EstimateAgreement | None:
+        """Recorded vs re-detected estimate (None when one of them is missing)."""
         if self.recorded_estimate is None or self.redetected_estimate is None:
             return None
-        return estimates_agree(self.recorded_estimate, self.redetected_estimate)
+        return compare_estimates(self.recorded_estimate, self.redetected_estimate)
+
+    @property
+    def estimates_agree(self) -> bool | None:
+        agreement = self.estimate_agreement
+        return None if agreement is None else agreement.agree
 
     @property
     def consistent(self) -> bool:
@@ -153,6 +239,8 @@ class AnalysisResult:
     def as_dict(self) -> dict:
         return {"consistent": self.consistent, "points_agree": self.points_agree,
                 "estimates_agree": self.estimates_agree,
+                "estimate_differences": (list(self.estimate_agreement.differences)
+                                         if self.estimate_agreement else []),
                 "points": [{**asdict(p), "agree": p.agree} for p in self.points],
                 "probes": [asdict(p) for p in self.probes],
                 "recorded_estimate": (asdict(self.recorded_estimate)
@@ -259,7 +347,11 @@ def redetect(probes: list[Probe]) -> list[Point]:
 
 # -- identification --------------------------------------------------------------------
 
-def _summary_of(estimate) -> EstimateSummary:
+def estimate_summary(estimate) -> EstimateSummary:
+    """The compared fields of a ``DamageEstimate`` message or a ``DamageEstimateResult``.
+
+    A message recorded before the status field existed counts as ``STATUS_OK``.
+    """
     method = getattr(estimate, "method", "")
     if isinstance(method, int):
         method = ("model-based", "model-less")[method] if method in (0, 1) else str(method)
@@ -269,12 +361,22 @@ def _summary_of(estimate) -> EstimateSummary:
         best_location_std=float(estimate.best_location_std),
         best_level=float(estimate.best_level), best_level_std=float(estimate.best_level_std),
         identifiable_set=tuple(float(x) for x in estimate.identifiable_set),
-        points_used=int(estimate.points_used), summary=str(estimate.summary))
+        points_used=int(estimate.points_used), summary=str(estimate.summary),
+        locations=tuple(float(x) for x in estimate.locations),
+        levels=tuple(float(x) for x in estimate.levels),
+        level_std=tuple(float(x) for x in estimate.level_std),
+        low_confidence=bool(estimate.low_confidence),
+        failed=getattr(estimate, "status", STATUS_OK) == STATUS_FAILED,
+        reason=str(getattr(estimate, "reason", "")))
 
 
 def reidentify(points: list[Point], recorded_points: list) -> EstimateSummary:
-    """Model-based identification of the re-detected points, with the recorded loop."""
-    from ..core.identification import BoundaryObservation, identify_panel_damage
+    """Model-based identification of the re-detected points, with the recorded loop.
+
+    The points become observations by the rule every consumer uses
+    (:func:`core.identification.as_observations`, :func:`~core.identification.flag_unconfirmed`).
+    """
+    from ..core.identification import as_observations, flag_unconfirmed, identify_panel_damage
     from ..core.panel import PanelParameters
     from ..core.stability import SampledLoop
 
@@ -282,9 +384,10 @@ def reidentify(points: list[Point], recorded_points: list) -> EstimateSummary:
     params = PanelParameters(sensor_location=reference.sensor_location,
                              actuator_location=reference.actuator_location)
     loop = SampledLoop(period=reference.control_period)
-    observations = [BoundaryObservation.from_interval(p.a, p.b, p.a_lower, p.a_upper)
-                    for p in points if p.a_upper > p.a_lower]
-    return _summary_of(identify_panel_damage(observations, params, loop))
+    observations = as_observations([p for p in points if p.a_upper > p.a_lower],
+                                   "re-detected points")
+    return estimate_summary(flag_unconfirmed(identify_panel_damage(observations, params, loop),
+                                             observations))
 
 
 def analyze_bag(bag: Bag, *, settle: float | None = None,
@@ -311,20 +414,30 @@ def analyze_bag(bag: Bag, *, settle: float | None = None,
                             dwell=defaults.dwell, mode_band=defaults.mode_band)
     redetected = redetect(probes)
     recorded_msgs = sorted(record.points.values(), key=lambda m: (m.b, m.index))
-    recorded = [Point(m.b, m.a, m.a_lower, m.a_upper, m.frequency) for m in recorded_msgs]
+    recorded = [Point(m.b, m.a, m.a_lower, m.a_upper, m.frequency,
+                      confidence_level=m.confidence_level, confirmed=m.confirmed)
+                for m in recorded_msgs]
     comparisons = []
     remaining = list(redetected)
     for point in recorded:
         match = next((p for p in remaining if abs(p.b - point.b) <= B_MATCH), None)
         if match is not None:
             remaining.remove(match)
+            match = replace(match, confirmed=point.confirmed)
         comparisons.append(PointComparison(point.b, point, match))
+        if not point.confirmed:
+            notes.append(f"recorded point at b = {point.b:g} is unconfirmed (the sweep's "
+                         f"confirmation disagreed with its bracket): estimates from that line "
+                         f"are low confidence")
     comparisons += [PointComparison(p.b, None, p) for p in remaining]
+    redetected = [c.redetected for c in comparisons if c.redetected is not None]
     if not record.samples:
         notes.append("no SensorSample messages: nothing to re-detect")
     if not recorded:
         notes.append("no BoundaryPoint messages recorded")
-    recorded_estimate = _summary_of(record.estimates[-1]) if record.estimates else None
+    # the latest model-based estimate (the one re-run here), else the latest of any method
+    latest = sorted(record.estimates, key=lambda m: getattr(m, "method", 0) == 0)
+    recorded_estimate = estimate_summary(latest[-1]) if latest else None
     redetected_estimate = None
     if recorded_estimate is not None and recorded_estimate.method != "model-based":
         notes.append(f"recorded estimate is {recorded_estimate.method}: its baseline is not "
@@ -343,16 +456,19 @@ def analyze_bag(bag: Bag, *, settle: float | None = None,
 def _fmt_point(point: Point | None) -> str:
     if point is None:
         return "-"
-    return f"{point.a:.6g} [{point.a_lower:.6g}, {point.a_upper:.6g}]"
+    return (f"{point.a:.6g} [{point.a_lower:.6g}, {point.a_upper:.6g}]"
+            + ("" if point.confirmed else " unconfirmed"))
 
 
 def _fmt_estimate(e: EstimateSummary | None) -> str:
     if e is None:
         return "-"
-    if not e.damage_detected:
-        return "no damage detected"
-    return (f"level {e.best_level:.4f} +- {e.best_level_std:.4f} at x = "
-            f"{e.best_location:.4f} +- {e.best_location_std:.4f}")
+    if e.failed:
+        return f"FAILED: {e.reason}"
+    verdict = "damage detected" if e.damage_detected else "no damage detected"
+    return (f"{verdict}, level {e.best_level:.4f} +- {e.best_level_std:.4f} at x = "
+            f"{e.best_location:.4f} +- {e.best_location_std:.4f}"
+            + (" (low confidence)" if e.low_confidence else ""))
 
 
 def format_analysis(result: AnalysisResult) -> str:
@@ -367,8 +483,11 @@ def format_analysis(result: AnalysisResult) -> str:
               for p in result.probes]
     lines.append(f"estimate recorded:    {_fmt_estimate(result.recorded_estimate)}")
     lines.append(f"estimate re-detected: {_fmt_estimate(result.redetected_estimate)}")
-    agree = result.estimates_agree
-    lines.append("estimates agree: " + ("n/a" if agree is None else "yes" if agree else "NO"))
+    agreement = result.estimate_agreement
+    lines.append("estimates agree: " + ("n/a" if agreement is None else "yes" if agreement.agree
+                                        else f"NO (within {AGREEMENT_K:g} combined sigmas)"))
+    lines += [f"  differs: {difference}" for difference in
+              (agreement.differences if agreement else ())]
     lines += [f"note: {note}" for note in result.notes]
     lines.append("consistent" if result.consistent else "INCONSISTENT: the recorded results "
                  "and the re-analysis disagree beyond their intervals")

@@ -95,11 +95,15 @@ def run(args) -> int:
         entry = result.to_dict()
         entry["truth"] = None if truth is None else {"location": truth[0], "level": truth[1]}
         entry["predicted_a"] = dict(zip(map(str, b_values), predicted, strict=True))
-        (run_dir / "points.json").write_text(json.dumps({"points": result.points}, indent=1))
+        write_points(run_dir / "points.json", result.points)
         summary["scenarios"][scenario] = entry
         if result.phase != "done" or len(result.points) != len(b_values):
             print(f"!! {scenario}: the sweep ended '{result.phase}' with "
                   f"{len(result.points)} of {len(b_values)} points", flush=True)
+        for method, reason in result.failed_estimates.items():
+            print(f"!! {scenario}: the detector's {method} estimate failed: {reason}",
+                  flush=True)
+        entry["failed_estimates"] = result.failed_estimates
     summary["wall_time"] = time.monotonic() - started
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
     if args.json:
@@ -107,8 +111,21 @@ def run(args) -> int:
     else:
         print(format_summary(summary, out))
     complete = all(s["phase"] == "done" and len(s["points"]) == len(b_values)
-                   for s in summary["scenarios"].values())
+                   and not s["failed_estimates"] for s in summary["scenarios"].values())
     return 0 if complete else 1
+
+
+def write_points(path: Path, points: list[dict]) -> None:
+    """``points.json``: a run's boundary points (``BoundaryPoint`` fields, strict JSON).
+
+    Read by ``bifmorph identify --points`` and the detector's ``baseline_file``;
+    NaN (e.g. a ramp point's ``confidence_level``) is written as null.
+    """
+    def strict(value):
+        return None if isinstance(value, float) and not math.isfinite(value) else value
+
+    rows = [{key: strict(value) for key, value in point.items()} for point in points]
+    path.write_text(json.dumps({"points": rows}, indent=1, allow_nan=False))
 
 
 def _progress(scenario: str):
@@ -149,8 +166,10 @@ def format_summary(summary: dict, out: Path) -> str:
                 else f"{e['best_location']:.3f}±{e['best_location_std']:.3f}"
             level = "-" if not math.isfinite(e["best_level"]) \
                 else f"{e['best_level']:.3f}±{e['best_level_std']:.3f}"
+            detected = "FAILED" if method in entry["failed_estimates"] else \
+                str(e["damage_detected"])
             lines.append(f"{name:<10} {truth_text:<18} {method:<12} "
-                         f"{str(e['damage_detected']):<9} {location:<15} {level:<15} "
+                         f"{detected:<9} {location:<15} {level:<15} "
                          f"{e['summary']}")
     lines += ["", "Loop speed: " + ", ".join(
         f"{name} {entry['steps_per_second']:.0f} samples/s" for name, entry in

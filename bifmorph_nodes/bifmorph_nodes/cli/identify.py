@@ -2,8 +2,10 @@
 
 ``--points FILE.json`` holds a list of objects with ``a``, ``b``,
 ``a_lower``, ``a_upper`` (and optionally ``confidence_level``, default
-0.95), or an object whose ``"points"`` key holds that list (what ``bifmorph
-demo`` and ``bifmorph boundary --json`` write). Three estimators:
+0.95, 1 or null accepted, and ``confirmed``), or an object whose
+``"points"`` key holds that list (what ``bifmorph demo`` and ``bifmorph
+boundary --json`` write). Unconfirmed points are used and flag the estimate
+low confidence, as in the detector. Three estimators:
 
 - ``--model panel``: model-based fit of one-section damage at every
   candidate node, with the locations the points cannot see;
@@ -13,7 +15,8 @@ demo`` and ``bifmorph boundary --json`` write). Three estimators:
   the starting guess).
 
 The panel's points are taken as measured on the continuous loop unless
-``--period`` (or ``--loop sampled``) says they come from a sampled loop.
+``--period`` (or ``--loop sampled``) says they come from a sampled loop, or
+the points themselves carry one ``control_period`` (as the demo's do).
 """
 from __future__ import annotations
 
@@ -28,6 +31,7 @@ from ..core.identification import (
     as_observations,
     compare_boundaries,
     fit_two_dof_stiffness,
+    flag_unconfirmed,
 )
 from ..core.validation import ParameterError, require_real
 from ._common import (
@@ -75,16 +79,24 @@ def load_points(path: Path, flag: str) -> list[SimpleNamespace]:
     return [SimpleNamespace(**p) for p in data]
 
 
-def _loop_for(args):
-    """The loop of the measurements: sampled when only ``--period`` is given."""
-    loop = args.loop or ("sampled" if args.period is not None else "continuous")
-    period = DEFAULT_PERIOD if args.period is None else args.period
+def _loop_for(args, records):
+    """The loop of the measurements: sampled when only ``--period`` is given, or when
+    neither ``--loop`` nor ``--period`` is and the points carry one ``control_period``
+    (``bifmorph demo``'s points.json)."""
+    period = args.period
+    if args.loop is None and period is None:
+        periods = {getattr(p, "control_period", None) for p in records}
+        if len(periods) == 1 and isinstance(h := periods.pop(), (int, float)) and h > 0:
+            period = h
+    loop = args.loop or ("sampled" if period is not None else "continuous")
+    period = DEFAULT_PERIOD if period is None else period
     return build_loop(argparse.Namespace(**{**vars(args), "loop": loop, "period": period}))
 
 
 def estimate(args) -> dict:
     """The estimate as a JSON-ready dict (``estimator`` names which one ran)."""
-    points = as_observations(load_points(args.points, "--points"), "--points")
+    records = load_points(args.points, "--points")
+    points = as_observations(records, "--points")
     if args.baseline is not None:
         baseline = as_observations(load_points(args.baseline, "--baseline"), "--baseline")
         shift = (None if args.shift_per_level is None
@@ -95,8 +107,8 @@ def estimate(args) -> dict:
     if args.model == "two-dof":
         fit = fit_two_dof_stiffness(points, params)
         return {"estimator": "two-dof", **dataclasses.asdict(fit)}
-    identifier = PanelDamageIdentifier(params, _loop_for(args))
-    result = identifier.identify(points)
+    identifier = PanelDamageIdentifier(params, _loop_for(args, records))
+    result = flag_unconfirmed(identifier.identify(points), points)
     return {"estimator": "model-based", "loop": identifier.loop.describe(),
             **dataclasses.asdict(result)}
 
