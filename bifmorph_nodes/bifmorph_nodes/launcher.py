@@ -27,8 +27,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ament_index_python.packages import get_package_share_directory
-
+from .core.validation import ParameterError
+from .scenarios import HEALTHY, installed_config_dir, scenario_files
 from .testing import resolve_executable, ros_arguments
 
 #: Nodes of the full set, in start order (the plant last, so its first
@@ -40,19 +40,7 @@ STOP_GRACE = 5.0
 
 def config_path(name: str) -> Path:
     """Path of an installed config file, e.g. ``config_path('bifmorph.yaml')``."""
-    return Path(get_package_share_directory("bifmorph_nodes")) / "config" / name
-
-
-def scenario_path(scenario: str) -> Path | None:
-    """The installed ``config/scenario_<name>.yaml``, None for ``healthy``."""
-    if scenario == "healthy":
-        return None
-    path = config_path(f"scenario_{scenario}.yaml")
-    if not path.exists():
-        known = sorted(p.stem.removeprefix("scenario_")
-                       for p in path.parent.glob("scenario_*.yaml"))
-        raise SystemExit(f"unknown scenario {scenario!r}; known: healthy, {', '.join(known)}")
-    return path
+    return installed_config_dir() / name
 
 
 @dataclass
@@ -154,16 +142,18 @@ class Launch:
         return {name: p.returncode for name, p in self.processes.items()}
 
 
-def default_node_set(*, scenario: str = "healthy", without=(), overrides: dict | None = None
+def default_node_set(*, scenario: str = HEALTHY, without=(), overrides: dict | None = None
                      ) -> list[NodeSpec]:
     """The full node set with the installed defaults, a scenario and overrides.
 
     ``overrides`` maps ``"node.parameter"`` to a value.
+
+    Raises
+    ------
+    UnknownScenarioError
+        For a scenario without a ``config/scenario_<name>.yaml`` (before any node starts).
     """
-    files = [config_path("bifmorph.yaml")]
-    extra = scenario_path(scenario)
-    if extra is not None:
-        files.append(extra)
+    files = scenario_files(scenario, installed_config_dir(), argument="--scenario")
     per_node: dict[str, dict] = {}
     for key, value in (overrides or {}).items():
         node, _, name = key.partition(".")
@@ -187,7 +177,7 @@ def main(argv=None) -> int:
     """Run the node set until Ctrl-C or until every node has exited."""
     parser = argparse.ArgumentParser(prog="python -m bifmorph_nodes.launcher",
                                      description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scenario", default="healthy",
+    parser.add_argument("--scenario", default=HEALTHY,
                         help="healthy, or a config/scenario_<name>.yaml (e.g. mid10, quarter10)")
     parser.add_argument("--without", action="append", default=[], choices=NODE_SET,
                         help="leave a node out (repeatable)")
@@ -195,8 +185,11 @@ def main(argv=None) -> int:
                         type=_parse_override, metavar="NODE.PARAM=VALUE")
     parser.add_argument("--log-dir", type=Path, default=None)
     args = parser.parse_args(argv)
-    nodes = default_node_set(scenario=args.scenario, without=args.without,
-                             overrides=dict(args.overrides))
+    try:
+        nodes = default_node_set(scenario=args.scenario, without=args.without,
+                                 overrides=dict(args.overrides))
+    except ParameterError as error:
+        parser.error(str(error))  # exit 2 before any node starts
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops like Ctrl-C
     with Launch(nodes, log_dir=args.log_dir) as launch:
         try:

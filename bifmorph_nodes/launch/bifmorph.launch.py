@@ -3,27 +3,26 @@
     ros2 launch bifmorph_nodes bifmorph.launch.py [scenario:=mid10] [monitor:=false]
 
 Every node is its own process with ``config/bifmorph.yaml`` and, for a
-damaged scenario, ``config/scenario_<name>.yaml``. Where ros2launch is not
-available, ``python -m bifmorph_nodes.launcher`` does the same.
+damaged scenario, ``config/scenario_<name>.yaml``; an unknown scenario stops
+the launch before any node starts, with the list of valid ones. Where
+ros2launch is not available, ``python -m bifmorph_nodes.launcher`` does the same.
 """
-import os
-
-from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from bifmorph_nodes.scenarios import installed_config_dir, scenario_files
+
 NODE_SET = ('recorder', 'monitor', 'detector', 'scheduler', 'controller', 'plant')
 
 
 def _nodes(context):
-    config = os.path.join(get_package_share_directory('bifmorph_nodes'), 'config')
-    files = [os.path.join(config, 'bifmorph.yaml')]
-    scenario = LaunchConfiguration('scenario').perform(context)
-    if scenario != 'healthy':
-        files.append(os.path.join(config, f'scenario_{scenario}.yaml'))
+    # raises UnknownScenarioError, which ends the launch with its message
+    files = [str(path) for path in scenario_files(
+        LaunchConfiguration('scenario').perform(context), installed_config_dir(),
+        argument='scenario')]
     return [
         Node(package='bifmorph_nodes', executable=name, name=name, parameters=files,
              output='screen', condition=IfCondition(LaunchConfiguration(name)))

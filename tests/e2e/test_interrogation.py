@@ -21,6 +21,7 @@ import pytest
 from bifmorph_msgs.msg import PlantStatus
 from bifmorph_nodes.bag.reader import open_bag
 from bifmorph_nodes.cli.demo import predicted_points
+from bifmorph_nodes.core.panel import section_damage
 from bifmorph_nodes.session import run_interrogation
 
 PERIOD = 0.001
@@ -91,7 +92,7 @@ def test_every_sweep_completes_and_every_node_exits_cleanly(interrogations, name
 def test_healthy_hopf_point_at_b0_matches_the_sampled_loop_prediction(interrogations):
     result, _ = interrogations["healthy"]
     point = next(p for p in result.points if p["b"] == 0.0)
-    predicted = _predicted(None, 0.0)
+    predicted = _predicted((), 0.0)
     assert abs(point["a"] - predicted) / abs(predicted) < 0.005
     assert point["a_lower"] <= predicted <= point["a_upper"] or \
         abs(point["a"] - predicted) / abs(predicted) < 0.001
@@ -104,7 +105,7 @@ def test_healthy_boundary_over_five_b_matches_the_prediction(interrogations):
     measured = {p["b"]: p["a"] for p in result.points}
     assert sorted(measured) == HEALTHY_B
     for b, a in measured.items():
-        predicted = _predicted(None, b)
+        predicted = _predicted((), b)
         assert abs(a - predicted) / abs(predicted) < 0.005, (b, a, predicted)
     # the boundary moves to more negative a with b (Fig. 13's slope)
     assert [measured[b] for b in HEALTHY_B] == sorted(measured.values(), reverse=True)
@@ -128,7 +129,7 @@ def test_mid_panel_damage_is_found_with_level_and_location(interrogations):
     assert located or any(abs(x - 0.5) < 1e-9 for x in estimate["identifiable_set"]), \
         estimate["summary"]
     for b, point in ((p["b"], p) for p in interrogations["mid10"][0].points):
-        predicted = _predicted((0.5, 0.10), b)
+        predicted = _predicted((section_damage(0.5, 0.10),), b)
         assert abs(point["a"] - predicted) / abs(predicted) < 0.005
 
 

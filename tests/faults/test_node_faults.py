@@ -58,7 +58,7 @@ def test_killed_controller_makes_the_plant_safe_and_a_restart_resumes(node_proce
                             timeout=20.0), scheduler.log()
     # the restarted b ends in its boundary point, where the same sampled loop predicts it
     assert probe.spin_until(lambda: points, timeout=120.0), scheduler.log()[-3000:]
-    predicted = predicted_points(None, [0.0], H)[0]
+    predicted = predicted_points((), [0.0], H)[0]
     assert points[0].b == 0.0 and points[0].confirmed
     assert abs(points[0].a - predicted) / abs(predicted) < 0.005, (points[0].a, predicted)
     assert plant.interrupt() == 0 and scheduler.interrupt() == 0

@@ -7,9 +7,15 @@ prediction for the same sampled loop, then the damage estimates beside the
 truth. Writes ``summary.json`` and, per scenario, the node logs, a bag and a
 Rerun ``.rrd`` into the output directory. The damaged runs use the healthy
 run's points as the measured baseline of the model-less estimate.
+
+A damaged run is a shipped scenario (``--scenario``, a ``config/scenario_<name>.yaml``)
+or any damage (``--damage X:WIDTH:LEVEL``, repeatable: one panel with every region),
+handed to the plant as its ``damage_*`` parameters. Several stations are not
+there yet (a later issue): the plant has one sensor and one actuator.
 """
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
@@ -17,13 +23,16 @@ import time
 from pathlib import Path
 
 from ..core.boundary import hopf_point
-from ..core.panel import PanelModel, PanelParameters, section_damage
+from ..core.panel import DamageRegion, PanelModel, PanelParameters
 from ..core.stability import SampledLoop
-from ..core.validation import require_positive, require_sorted_finite
+from ..core.validation import ParameterError, require_positive, require_sorted_finite
+from ..scenarios import HEALTHY, installed_config_dir, scenario_damage, scenario_file
+from ._common import parse_damage
 
-#: Truth of the shipped scenarios (config/scenario_<name>.yaml): (location, level).
-SCENARIO_TRUTH = {"healthy": None, "mid10": (0.5, 0.10), "mid20": (0.5, 0.20),
-                  "quarter10": (0.25, 0.10)}
+#: Damaged scenario of a demo given neither ``--scenario`` nor ``--damage``.
+DEFAULT_SCENARIO = "mid10"
+#: Name of the run with the ``--damage`` regions (its directory in the output).
+DAMAGE_RUN = "damage"
 #: b values of the demo: two points either side of b = 0 locate a mid-panel damage.
 DEFAULT_B_VALUES = (-2.0, 2.0)
 #: The demo's control period: twice the default 0.0005 (the sampled point moves
@@ -36,8 +45,15 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("demo", help="interrogate a healthy and a damaged panel "
                                    "over ROS 2 and compare with the truth",
                                    description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scenario", action="append", choices=sorted(SCENARIO_TRUTH),
-                        help="damaged scenario(s) to run after the healthy one (default: mid10)")
+    parser.add_argument("--scenario", action="append", type=_scenario_argument,
+                        help="damaged scenario to run after the healthy one: a "
+                             "config/scenario_<name>.yaml (repeatable; default: "
+                             f"{DEFAULT_SCENARIO} unless --damage is given)")
+    parser.add_argument("--damage", action="append", type=_damage_argument,
+                        metavar="X:WIDTH:LEVEL",
+                        help="also run a panel with stiffness loss LEVEL in [0, 1) over WIDTH "
+                             "centred at X (fractions of the length; repeatable: one run with "
+                             "every region; the paper's one section is 0.0125)")
     parser.add_argument("--b", dest="b_values", type=float, nargs="+",
                         default=list(DEFAULT_B_VALUES), help="b values of the sweep")
     parser.add_argument("--period", type=float, default=DEMO_PERIOD,
@@ -51,15 +67,47 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def predicted_points(truth, b_values, period: float) -> list[float]:
-    """The core's Hopf ``a`` for the scenario's true panel and the same sampled loop.
+def _scenario_argument(text: str) -> str:
+    try:
+        scenario_file(text, installed_config_dir(), argument="--scenario")
+    except ParameterError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix("--scenario: ")) from None
+    return text
+
+
+def _damage_argument(text: str) -> DamageRegion:
+    try:
+        return parse_damage(text)
+    except ParameterError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def damaged_runs(args) -> dict[str, tuple[DamageRegion, ...]]:
+    """The damaged runs after the healthy one: name -> the panel's damage regions."""
+    config = installed_config_dir()
+    names = args.scenario or ([] if args.damage else [DEFAULT_SCENARIO])
+    runs = {name: scenario_damage(name, config) for name in names if name != HEALTHY}
+    if args.damage:
+        runs[DAMAGE_RUN] = tuple(args.damage)
+    return runs
+
+
+def damage_overrides(damage: tuple[DamageRegion, ...]) -> dict:
+    """Plant parameters that give the panel ``damage`` (on top of any scenario file)."""
+    return {"plant.scenario": DAMAGE_RUN,
+            "plant.damage_locations": [r.location for r in damage],
+            "plant.damage_widths": [r.width for r in damage],
+            "plant.damage_levels": [r.level for r in damage]}
+
+
+def predicted_points(damage: tuple[DamageRegion, ...], b_values, period: float) -> list[float]:
+    """The core's Hopf ``a`` for the run's true panel and the same sampled loop.
 
     The same loop means the plant node's own discrete map (one trapezoidal
     step per sample, zero-order hold); it differs from the exact hold by
     0.016 % at h = 0.001.
     """
-    damage = () if truth is None else (section_damage(*truth),)
-    model = PanelModel(PanelParameters(damage=damage))
+    model = PanelModel(PanelParameters(damage=tuple(damage)))
     loop = SampledLoop(period, hold="integrator")
     return [hopf_point(model, b, loop).a for b in b_values]
 
@@ -67,7 +115,7 @@ def predicted_points(truth, b_values, period: float) -> list[float]:
 def run(args) -> int:
     b_values = list(require_sorted_finite("--b", args.b_values))
     period = require_positive("--period", args.period)
-    scenarios = ["healthy"] + [s for s in (args.scenario or ["mid10"]) if s != "healthy"]
+    runs = {HEALTHY: (), **damaged_runs(args)}
     from ..session import run_interrogation  # ROS is needed only from here on
 
     out = args.output_dir.resolve()
@@ -76,7 +124,7 @@ def run(args) -> int:
     summary = {"b_values": b_values, "control_period": period, "scenarios": {}}
     started = time.monotonic()
     baseline_file = out / "healthy" / "points.json"
-    for scenario in scenarios:
+    for scenario, truth in runs.items():
         run_dir = out / scenario
         overrides = {
             "scheduler.b_values": b_values,
@@ -84,16 +132,21 @@ def run(args) -> int:
             "recorder.bag_name": str(run_dir / "bag"),
             "monitor.path": str(run_dir / "monitor.rrd"),
         }
-        if scenario != "healthy":
+        if scenario != HEALTHY:
             overrides["detector.baseline_file"] = str(baseline_file)
+        # a --damage run is the healthy files with the plant's damage overridden
+        scenario_name = scenario
+        if scenario == DAMAGE_RUN:
+            overrides.update(damage_overrides(truth))
+            scenario_name = HEALTHY
         print(f"\n== {scenario}: sweeping b = {b_values} at h = {period:g} ==", flush=True)
-        result = run_interrogation(scenario, overrides=overrides, without=args.without,
+        result = run_interrogation(scenario_name, overrides=overrides, without=args.without,
                                    output_dir=run_dir, timeout=args.timeout,
                                    domain_id=domain_id, progress=_progress(scenario))
-        truth = SCENARIO_TRUTH[scenario]
         predicted = predicted_points(truth, b_values, period)
-        entry = result.to_dict()
-        entry["truth"] = None if truth is None else {"location": truth[0], "level": truth[1]}
+        entry = {**result.to_dict(), "scenario": scenario}
+        entry["truth"] = [{"location": r.location, "width": r.width, "level": r.level}
+                          for r in truth]
         entry["predicted_a"] = dict(zip(map(str, b_values), predicted, strict=True))
         (run_dir / "points.json").write_text(json.dumps({"points": result.points}, indent=1))
         summary["scenarios"][scenario] = entry
@@ -141,9 +194,8 @@ def format_summary(summary: dict, out: Path) -> str:
               f"{'scenario':<10} {'truth':<18} {'method':<12} {'detected':<9} "
               f"{'location':<15} {'level':<15} summary"]
     for name, entry in summary["scenarios"].items():
-        truth = entry["truth"]
-        truth_text = "none" if truth is None else \
-            f"{truth['level']:.0%} at x={truth['location']:g}"
+        truth_text = " + ".join(f"{r['level']:.0%} at x={r['location']:g}"
+                                for r in entry["truth"]) or "none"
         for method, e in sorted(entry["estimates"].items()):
             location = "-" if not math.isfinite(e["best_location"]) or method == "model-less" \
                 else f"{e['best_location']:.3f}±{e['best_location_std']:.3f}"
