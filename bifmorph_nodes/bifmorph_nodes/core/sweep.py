@@ -51,6 +51,16 @@ from .onset import (
     estimate_modes,
     flutter_margin_prediction,
 )
+from .sweep_safeguards import (
+    DEFAULT_FALLBACK_PROBES,
+    DEFAULT_FALLBACK_STEP,
+    DEFAULT_REMEASUREMENTS,
+    DEFAULT_TRUST_REGION_FACTOR,
+    MODE_FREQUENCY_TOLERANCE,
+    fallback_probe,
+    mode_mismatch,
+    pair_discontinuity,
+)
 from .validation import (
     ConvergenceError,
     ParameterError,
@@ -120,6 +130,19 @@ CLOSE_FRACTION = 0.9
 #: flutter-margin prediction; with a good prediction the second probe, at
 #: ``CLOSE_FRACTION`` past it, closes the bracket at once.
 STRADDLE = 0.45
+#: A probe whose record ends with |w| above this fraction of ``jump_amplitude``
+#: leaves the plant too far from rest for the next probe: the plant is brought
+#: to rest first. With the defaults that is 4e-3, five times the kicked response
+#: (~8e-4): only a probe several % past the onset grows that far in a dwell, or
+#: several unstable probes in a row. Below it the cubic shifts the effective gain
+#: by (3/4)|beta| w^2 <= 0.12 (0.025 % of a, a quarter of the tolerance), and the
+#: state stays inside the unstable cycle of an a 0.1 % short of the onset
+#: (0.0176 sqrt(0.48) = 0.012, DEFAULT_KICK_FORCE's note); above it the next
+#: probe may jump to the large cycle, whose fit reads as the onset (measured:
+#: a bracket at -480.5 for an onset at -482.4 after probes 4 % past it).
+PROBE_RESIDUE_FRACTION = 0.2
+#: Fraction of a window (its end) over which the residue |w| is taken.
+RESIDUE_FRACTION = 0.1
 
 
 @dataclass(frozen=True)
@@ -194,6 +217,23 @@ class SweepConfig:
         Nonlinear gains and saturation sent with every command.
     mode_band : (float, float)
         Frequency band (rad per time unit) in which the modal pair is sought.
+    trust_region : float, optional
+        The flutter-margin prediction is trusted only within this fraction of
+        ``|a|`` past the last stable probe, and no bisection probe goes further
+        than that past it; in (approach_margin, 1). Default: twice
+        ``approach_margin``.
+    fallback_step : float
+        Step of the fallback ramp from the last stable ``a``, a fraction of
+        ``|a|`` in (tolerance, trust_region]
+        (:data:`.sweep_safeguards.DEFAULT_FALLBACK_STEP`).
+    max_fallback_probes : int
+        Probes added to ``max_probes`` once the sweep falls back (>= 1).
+    max_remeasurements : int
+        Fresh dwells at the same ``a`` after a fit that breaks a safeguard,
+        before the sweep falls back (>= 1).
+    mode_tolerance : float
+        Relative frequency difference within which two fits are the same mode,
+        in (0, 1) (:data:`.sweep_safeguards.MODE_FREQUENCY_TOLERANCE`).
     """
 
     b_values: tuple[float, ...] = (0.0,)
@@ -226,6 +266,11 @@ class SweepConfig:
     gamma: float = DEFAULT_GAMMA
     force_limit: float = DEFAULT_FORCE_LIMIT
     mode_band: tuple[float, float] = (0.0, math.inf)
+    trust_region: float | None = None
+    fallback_step: float = DEFAULT_FALLBACK_STEP
+    max_fallback_probes: int = DEFAULT_FALLBACK_PROBES
+    max_remeasurements: int = DEFAULT_REMEASUREMENTS
+    mode_tolerance: float = MODE_FREQUENCY_TOLERANCE
 
     def __post_init__(self):
         values = require_sorted_finite("b_values", self.b_values)
@@ -278,6 +323,16 @@ class SweepConfig:
             raise ParameterError(f"mode_band must be (low, high) with 0 <= low < high, "
                                  f"got {self.mode_band!r}")
         object.__setattr__(self, "mode_band", band)
+        trust = DEFAULT_TRUST_REGION_FACTOR * self.approach_margin \
+            if self.trust_region is None else self.trust_region
+        object.__setattr__(self, "trust_region", require_range(
+            "trust_region", trust, self.approach_margin, 1.0, low_open=True, high_open=True))
+        require_range("fallback_step", self.fallback_step, self.tolerance, self.trust_region,
+                      low_open=True)
+        require_int("max_fallback_probes", self.max_fallback_probes, minimum=1)
+        require_int("max_remeasurements", self.max_remeasurements, minimum=1)
+        require_range("mode_tolerance", self.mode_tolerance, 0.0, 1.0,
+                      low_open=True, high_open=True)
 
     @property
     def subcritical(self) -> bool:
@@ -405,6 +460,7 @@ class _Probe:
     frequency: float
     pair: tuple[ModeEstimate, ...]
     peak: float
+    residue: float = 0.0  # peak |w| over the window's last RESIDUE_FRACTION
 
 
 @dataclass
@@ -454,13 +510,18 @@ class SweepScheduler:
         self._upper: _Probe | None = None
         self._kept_side = 0
         self._predicted: float | None = None
+        self._measured = 0  # dwell probes of this b, rejected fits included
+        self._suspect: _Probe | None = None  # the last rejected fit, to be outvoted
+        self._remeasured = 0
+        self._fallback: str | None = None  # why the sweep ramps, once it does
         self._detector: JumpDetector | None = None
         self._jump_time: float | None = None
         self._onset: float | None = None
         self._last_step: int | None = None
         self._recovery_start: float | None = None
         self._confirm_start: float | None = None
-        self._after_rest: float | None = None
+        self._after_rest: tuple[float, str] | None = None  # the dwell and phase to resume
+        self._needs_rest = False
         self._rest_block = 1
         self._enabled = False
         self._rest_peak = 0.0
@@ -515,7 +576,7 @@ class SweepScheduler:
             predicted_a=self._predicted,
             growth_rate=last.growth_rate if last else None,
             frequencies=tuple(m.frequency for m in last.pair) if last else (),
-            probes=len(self._probes) if self.config.strategy == "margin" else self._ramp_level,
+            probes=self._measured if self.config.strategy == "margin" else self._ramp_level,
             points=len(self.points),
             sim_time=None if self._b_start is None or self._time is None
             else self._time - self._b_start)
@@ -574,6 +635,13 @@ class SweepScheduler:
                             c.kick_samples if kick else 0)
 
     def _begin_dwell(self, a: float, duration: float, events: list[Event]) -> None:
+        needs_rest, self._needs_rest = self._needs_rest, False
+        if needs_rest and self.phase in ("approaching", "bisecting"):
+            events.append(Progress(
+                f"b={self._b:g}: the last probe ended above {PROBE_RESIDUE_FRACTION:g} x "
+                f"jump_amplitude: back to rest before probing a={a:.6g}"))
+            self._begin_after_rest(a, events)
+            return
         events.append(self._command(a))
         self._dwell = _Dwell(a, duration, start=self._time)
 
@@ -610,25 +678,35 @@ class SweepScheduler:
         bootstrap = 0 if self.phase == "approaching" else BOOTSTRAP_REPLICATES
         modes = estimate_modes(t, y, count=2, band=self.config.mode_band, bootstrap=bootstrap)
         peak = float(np.max(np.abs(y[:, 0])))
+        end = max(1, int(RESIDUE_FRACTION * len(t)))
+        residue = float(np.max(np.abs(y[-end:, 0])))
         if not modes:
-            return _Probe(dwell.a, math.nan, math.inf, math.nan, (), peak)
+            return _Probe(dwell.a, math.nan, math.inf, math.nan, (), peak, residue)
         critical = max(modes, key=lambda m: m.growth_rate)
         error = math.hypot(critical.growth_rate_error, GROWTH_RATE_ERROR_FLOOR)
-        return _Probe(dwell.a, critical.growth_rate, error, critical.frequency, modes, peak)
+        return _Probe(dwell.a, critical.growth_rate, error, critical.frequency, modes, peak,
+                      residue)
 
     # -- margin strategy -------------------------------------------------------------------
 
     def _on_probe(self, dwell: _Dwell, events: list[Event]) -> None:
         probe = self._measure(dwell)
-        self._probes.append(probe)
+        self._measured += 1
+        self._needs_rest = probe.residue >= PROBE_RESIDUE_FRACTION * self.config.jump_amplitude
         if not math.isfinite(probe.growth_rate):
             events.append(Progress(f"b={self._b:g}: no mode found at a={probe.a:.6g}; "
                                    f"probing again"))
-            if len(self._probes) >= self.config.max_probes:
+            if self._out_of_probes():
                 self._give_up("no modes in the records", events)
             else:
                 self._begin_dwell(probe.a, self.config.dwell, events)
             return
+        reason = self._distrust(probe, events)
+        if reason is not None:
+            self._reject(probe, reason, events)
+            return
+        self._suspect, self._remeasured = None, 0
+        self._probes.append(probe)
         if self._sign_probability(probe) >= math.sqrt(self.config.confidence_level):
             if probe.growth_rate < 0:
                 if self._lower is None or self._ahead(probe.a, self._lower.a):
@@ -647,6 +725,74 @@ class SweepScheduler:
             self._bisect(events)
         else:  # confirming a supercritical onset: the growth rate past the bracket
             self._confirm_growth(probe, events)
+
+    def _out_of_probes(self) -> bool:
+        c = self.config
+        budget = c.max_probes + (c.max_fallback_probes if self._fallback is not None else 0)
+        return self._measured >= budget
+
+    def _distrust(self, probe: _Probe, events: list[Event]) -> str | None:
+        """Why the fit of ``probe`` breaks a safeguard (:mod:`.sweep_safeguards`); None if not.
+
+        Approach: its pair must continue the last accepted pair, unless this is
+        the re-measurement of a rejected fit and agrees with it (two against one:
+        the earlier point was the outlier, and is dropped). Bisection: its
+        least-damped mode must be one of the stable side's pair.
+        """
+        c = self.config
+        if self.phase == "bisecting":
+            reference = self._lower.pair if self._lower is not None else ()
+            return mode_mismatch(reference, probe.frequency, tolerance=c.mode_tolerance)
+        if self.phase != "approaching" or not self._probes:
+            return None
+        reference = self._probes[-1]
+        reason = pair_discontinuity(reference.pair, probe.pair,
+                                    frequency_tolerance=c.mode_tolerance)
+        if reason is None:
+            return None
+        suspect = self._suspect
+        if suspect is None or pair_discontinuity(
+                suspect.pair, probe.pair, frequency_tolerance=c.mode_tolerance) is not None:
+            return reason
+        self._probes.remove(reference)
+        if self._lower is reference:
+            self._lower = None
+        if self._upper is reference:
+            self._upper = None
+        events.append(Progress(
+            f"b={self._b:g}: two fits at a={probe.a:.6g} agree; the point at "
+            f"a={reference.a:.6g} was the outlier and is dropped"))
+        return None
+
+    def _reject(self, probe: _Probe, reason: str, events: list[Event]) -> None:
+        """Measure again at the same ``a``; after repeated failure ramp, or give up."""
+        c = self.config
+        if self._remeasured < c.max_remeasurements and not self._out_of_probes():
+            self._remeasured += 1
+            self._suspect = probe
+            events.append(Progress(
+                f"b={self._b:g} {self.phase}: fit at a={probe.a:.6g} rejected, {reason}; "
+                f"measuring again ({self._remeasured}/{c.max_remeasurements})"))
+            self._begin_dwell(probe.a, c.dwell, events)
+            return
+        self._suspect, self._remeasured = None, 0
+        reason = f"{reason} at a={probe.a:.6g}, {c.max_remeasurements + 1} fits in a row"
+        if self._fallback is None and self._lower is not None:
+            self._start_fallback(reason, events)
+        else:
+            self._give_up(reason, events)
+
+    def _start_fallback(self, reason: str, events: list[Event]) -> None:
+        """Ramp from the last stable ``a`` in steps of ``fallback_step`` of ``|a|``."""
+        c = self.config
+        self._fallback = reason
+        self._predicted = None  # refuted or unusable: no root estimate leans on it again
+        events.append(Progress(
+            f"b={self._b:g}: falling back to a ramp in steps of {c.fallback_step:.2%} of |a| "
+            f"from the last stable a={self._lower.a:.6g}: {reason}"))
+        if self.phase != "bisecting":
+            self._enter("bisecting", f"fallback ramp from a={self._lower.a:.6g}", events)
+        self._bisect(events)
 
     @staticmethod
     def _sign_probability(probe: _Probe) -> float:
@@ -682,7 +828,7 @@ class SweepScheduler:
         last = probe.a
         if self._predicted is not None and len(approach) >= c.approach_points:
             distance = abs(self._predicted - last) / abs(self._predicted)
-            if distance <= 2 * c.approach_margin:
+            if distance <= c.trust_region:
                 events.append(Progress(f"b={self._b:g}: flutter margin predicts the onset "
                                        f"at a={self._predicted:.6g}"))
                 self._enter("bisecting", f"straddling the predicted onset a={self._predicted:.6g}",
@@ -691,7 +837,7 @@ class SweepScheduler:
                 offset = STRADDLE * c.tolerance * abs(self._predicted)
                 self._begin_dwell(self._predicted - c.direction * offset, c.dwell, events)
                 return
-        if len(self._probes) >= c.max_probes:
+        if self._out_of_probes():
             self._give_up("the approach did not reach the boundary", events)
             return
         step = c.a_step
@@ -707,8 +853,14 @@ class SweepScheduler:
                 abs(hi.a - lo.a) <= c.tolerance * max(abs(lo.a), abs(hi.a)):
             self._bracketed(events)
             return
-        if len(self._probes) >= c.max_probes:
+        if self._out_of_probes():
             self._give_up("the probe budget ran out before the tolerance", events)
+            return
+        if hi is None and lo is not None and self._fallback is None and (
+                self._predicted is None or not self._ahead(self._predicted, lo.a)):
+            self._start_fallback(
+                "the flutter-margin prediction was not confirmed: "
+                f"a={lo.a:.6g} at or past it is stable", events)
             return
         self._begin_dwell(self._next_probe(), c.dwell, events)
 
@@ -770,7 +922,16 @@ class SweepScheduler:
         if hi is not None and self._ahead(down, hi.a - d * CLOSE_FRACTION * span):
             down = hi.a - d * CLOSE_FRACTION * span
         if hi is None:
-            return up
+            if lo is None:
+                return up
+            if self._fallback is not None:
+                last = self._probes[-1].a  # past lo when its sign was in doubt
+                base = last if self._ahead(last, lo.a) else lo.a
+                return fallback_probe(base, c.fallback_step, d)
+            bound = fallback_probe(lo.a, c.trust_region, d)
+            if not self._ahead(up, lo.a):
+                up = lo.a + d * CLOSE_FRACTION * span
+            return bound if self._ahead(up, bound) else up
         if lo is None:
             return down
         # both ends known but too far apart: the side that leaves the narrower bracket
@@ -782,6 +943,10 @@ class SweepScheduler:
     def _bracketed(self, events: list[Event]) -> None:
         c = self.config
         lo, hi = self._lower, self._upper
+        mismatch = mode_mismatch(lo.pair, hi.frequency, tolerance=c.mode_tolerance)
+        if mismatch is not None:  # a point needs one mode on both sides of its bracket
+            self._give_up(f"the bracket's unstable end is another mode: {mismatch}", events)
+            return
         low, high = sorted((lo.a, hi.a))
         self._onset = self._root_estimate()
         if self._onset is None or not low <= self._onset <= high:
@@ -824,7 +989,7 @@ class SweepScheduler:
             a=self._onset, b=self._b, a_lower=low, a_upper=high,
             confidence_level=self._confidence(), frequency=frequency, amplitude=amplitude,
             subcritical=subcritical, confirmed=confirmed, strategy="margin",
-            probes=len(self._probes), sim_time=self._time - self._b_start)
+            probes=self._measured, sim_time=self._time - self._b_start)
 
     def _confirm_jump(self, w: float, events: list[Event]) -> None:
         c = self.config
@@ -925,9 +1090,10 @@ class SweepScheduler:
             self._upper.frequency if self._upper else NOMINAL_FREQUENCY)
 
     def _begin_after_rest(self, a: float, events: list[Event]) -> None:
-        """Recover, then resume the approach at ``a`` (used when stepping back)."""
+        """Recover, then resume the phase at a dwell at ``a`` (stepping back, residue)."""
+        phase = self.phase
         self._start_recovery(events)
-        self._after_rest = a
+        self._after_rest = (a, phase)
 
     def _recover(self, w: float, events: list[Event]) -> None:
         c = self.config
@@ -963,9 +1129,8 @@ class SweepScheduler:
         events.append(Progress(f"at rest after {self._time - self._recovery_start:.3g} "
                                f"time units of recovery"))
         if self._after_rest is not None:
-            a, self._after_rest = self._after_rest, None
-            self._enter("approaching", f"b={self._b:g}: approaching again from a={a:.6g}",
-                        events)
+            (a, phase), self._after_rest = self._after_rest, None
+            self._enter(phase, f"b={self._b:g}: {phase} again from a={a:.6g}", events)
             self._begin_dwell(a, c.dwell, events)
             return
         self._next_b(events)
@@ -981,6 +1146,8 @@ class SweepScheduler:
         self._lower = self._upper = None
         self._kept_side = 0
         self._predicted = self._onset = None
+        self._measured, self._suspect, self._remeasured, self._fallback = 0, None, 0, None
+        self._needs_rest = False
         self._ramp_level = 0
         self._enter("approaching", f"b={self._b:g}: approaching from a={c.a_start:.6g} "
                     f"({c.strategy})", events)
