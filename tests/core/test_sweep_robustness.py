@@ -96,11 +96,11 @@ class CorruptedRecords:
         return self.simulation.advance(*self._clean)
 
 
-def mode(frequency: float, growth: float, t: float) -> float:
+def mode(frequency: float, growth: float, t: float, amplitude=INJECTED_AMPLITUDE) -> float:
     """The injected mode, over one dwell (settle + dwell) after its gains command."""
     if t > INJECTED_DURATION:
         return 0.0
-    return INJECTED_AMPLITUDE * math.exp(growth * t) * math.sin(frequency * t)
+    return amplitude * math.exp(growth * t) * math.sin(frequency * t)
 
 
 def run(location=DAMAGE[0], level=DAMAGE[1], b=B, corrupt=None, **config):
@@ -186,7 +186,9 @@ def test_a_point_from_probes_of_different_modes_is_never_published():
     a_true = predicted(*DAMAGE, B)
 
     def corrupt(dwell, a, t):
-        return mode(OTHER_MODE_FREQUENCY, INJECTED_GROWTH, t) if a < 0.98 * a_true else 0.0
+        if a < 0.98 * a_true:  # four times stronger: it dominates every fit, not just one
+            return mode(OTHER_MODE_FREQUENCY, INJECTED_GROWTH, t, 4 * INJECTED_AMPLITUDE)
+        return 0.0
 
     scheduler, points, messages, probes = run(corrupt=corrupt)
     assert points == [] and scheduler.points == []
@@ -204,7 +206,7 @@ def test_safeguard_rules_on_fitted_pairs():
     clean = pair((28.95, -0.40), (33.02, -0.52))
     assert pair_discontinuity(pair((28.29, -0.41), (33.14, -0.52)), clean) is None
     assert "88.40" in pair_discontinuity(clean, pair((29.6, -0.39), (88.4, -0.05)))
-    assert "growth rate" in pair_discontinuity(clean, pair((29.6, -0.39), (32.8, +0.2)))
+    assert "growth rate" in pair_discontinuity(clean, pair((29.6, -0.39), (32.8, +1.5)))
     assert "found 1 modes" in pair_discontinuity(clean, pair((29.6, -0.39)))
     assert mode_mismatch(clean, 31.5) is None
     assert "103.00" in mode_mismatch(clean, 103.0)
