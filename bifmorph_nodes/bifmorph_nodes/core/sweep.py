@@ -26,6 +26,16 @@ Strategy ``'margin'`` (default), for each ``b``:
 4. *recovering*: the feedback is cut (or ``a`` moved past the fold of the
    subcritical branch) until ``|w|`` is back below ``rest_amplitude``.
 
+Safeguards (issue 14; rules and tolerances in :mod:`.sweep_safeguards`): an
+approach fit whose mode pair does not continue the previous one, or a
+bisection probe whose least-damped mode is not one of the stable side's pair,
+is measured again at the same ``a``; the prediction is trusted, and probes go,
+at most ``trust_region`` of ``|a|`` past the last stable probe; a point needs
+one mode on both ends of its bracket; when a rule keeps failing, or the
+prediction is refuted, the sweep ramps from the last stable ``a`` in steps of
+``fallback_step`` of ``|a|`` and says why (:class:`Progress`). A probe that
+leaves ``|w|`` large is followed by a recovery to rest before the next.
+
 Strategy ``'ramp'``: the paper's procedure -- fixed increments of ``a``, a
 kick and a fixed wait at each, until the jump. Its onset lags the true one
 (slow passage: just past the boundary the growth rate is tiny and the jump
