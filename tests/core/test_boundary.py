@@ -25,6 +25,7 @@ from bifmorph_nodes.core.sdof import SdofModel, SdofParameters
 from bifmorph_nodes.core.stability import (
     ContinuousLoop,
     SampledLoop,
+    closed_loop_matrix,
     critical_eigenvalue,
     eigenvalues,
 )
@@ -224,3 +225,27 @@ def test_boundary_point_validates_itself(field, value):
     fields[field] = value
     with pytest.raises(ParameterError, match=field):
         BoundaryPoint(**fields)
+
+
+def test_hopf_point_where_a_weakly_damped_aliased_mode_is_critical_before_the_onset():
+    """10 % loss at x = 0.3, b = -3, h = 0.0005: on the stable side the least damped
+    eigenvalue is an aliased stiff mode (growth rate ~-0.01, omega ~5650) that the gains
+    hardly move, so the spectral abscissa is flat up to the flutter crossing. The solve
+    must still close the bracket on the flutter mode; checked against bisection on the
+    sign of the largest growth rate of the full spectrum."""
+    plant = PanelModel(PanelParameters(damage=(section_damage(0.3, 0.1),)))
+    loop = SampledLoop(0.0005, hold="integrator")
+    point = hopf_point(plant, -3.0, loop)
+    assert point.status == "converged"
+    assert 20.0 < point.frequency < 40.0
+
+    def unstable(a):
+        z = np.linalg.eigvals(closed_loop_matrix(plant, a, -3.0, loop))
+        return np.abs(z).max() > 1.0
+
+    lo, hi = -430.0, -450.0
+    assert not unstable(lo) and unstable(hi)
+    while abs(hi - lo) > 1e-4:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
+    assert point.a == pytest.approx(0.5 * (lo + hi), abs=2e-4)

@@ -54,6 +54,10 @@ POINT_STATUSES = ("converged", "preceded", "guess")
 HOPF_TOLERANCE = 1e-7
 #: Newton iterations allowed per point.
 NEWTON_MAXITER = 40
+#: Iterations after which a bracket that has not halved is bisected (safeguarded
+#: Newton/secant then costs at most twice bisection; measured: 10 % loss at x = 0.3,
+#: b = -3, h = 0.0005 left an 8-unit bracket after 40 secant steps without it).
+BISECT_AFTER = 2
 #: Growth factor of the outward scan in ``a`` (a window of instability narrower
 #: than this ratio between two scan points could be stepped over).
 SCAN_GROWTH = 1.2
@@ -306,19 +310,26 @@ def _solve_crossing(mats, b, near, far, start, end, tol) -> BoundaryPoint:
     stable_a, unstable_a = near, far
     stable, unstable = start, end
     a = _secant(stable_a, stable.growth_rate, unstable_a, unstable.growth_rate)
+    widths = [abs(unstable_a - stable_a)]
     for _ in range(NEWTON_MAXITER):
         crit = _critical(mats, a, b)
         if crit.unstable_count:
             unstable_a, unstable = a, crit
         else:
             stable_a, stable = a, crit
-        if abs(unstable_a - stable_a) <= tol:
+        widths.append(abs(unstable_a - stable_a))
+        if widths[-1] <= tol:
             break
         slope = crit.gradient[0]
         step = -crit.growth_rate / slope if slope != 0 else math.inf
         a_new = a + step
         lo, hi = sorted((stable_a, unstable_a))
-        if not lo < a_new < hi:
+        if len(widths) > BISECT_AFTER and widths[-1] > 0.5 * widths[-1 - BISECT_AFTER]:
+            # the ends' critical modes differ (a weakly damped mode that the gains hardly
+            # move is critical on the stable side): Newton and the secant on the spectral
+            # abscissa stall there, bisection on its sign does not
+            a_new = 0.5 * (lo + hi)
+        elif not lo < a_new < hi:
             a_new = _secant(stable_a, stable.growth_rate, unstable_a, unstable.growth_rate)
         elif abs(step) < 0.5 * tol:
             # converged from one side: step across to close the bracket
