@@ -6,7 +6,12 @@
 # the launcher, which stops every node cleanly so the recorder finishes and
 # indexes the bag) once the scheduler reports the sweep finished and the
 # detector has had SETTLE_S seconds to publish its estimate. The plant's
-# full deflection shape is left out to keep the bags small (a few MB).
+# full deflection shape is left out to keep the bags small (a few MB). The
+# launcher makes the plant's sample 0 wait for the recorder (so a bag holds the
+# run from step 0) and stops the plant before the others (so it ends with the
+# last sample's answer); every header is on the plant's /clock.
+#
+# One line re-records both (after `make setup`): scripts/record_example_bags.sh
 #
 # Environment: B_VALUES (YAML list, default "[0.0]"), PERIOD (the plant's
 # control period, default 0.001: half the samples of the default 0.0005),

@@ -7,8 +7,9 @@ The equivalent, where ros2cli/launch are not installable, of::
 Each node runs as its own process (as on a rig, any of them could run on
 another host) with the installed defaults ``config/bifmorph.yaml`` plus an
 optional scenario file and overrides. Output lines are relayed with the
-node's name in front. Ctrl-C (or SIGTERM) sends SIGINT to every node, waits
-for them to finish their files, then escalates to SIGTERM and SIGKILL.
+node's name in front. Ctrl-C (or SIGTERM) sends SIGINT to the plant, then to
+every other node, waits for them to finish their files, then escalates to
+SIGTERM and SIGKILL.
 
 Usage::
 
@@ -31,9 +32,12 @@ from ament_index_python.packages import get_package_share_directory
 
 from .testing import resolve_executable, ros_arguments
 
-#: Nodes of the full set, in start order (the plant last, so its first
-#: sample finds the controller and scheduler already subscribed).
+#: Nodes of the full set, in start order (the plant last; its first sample
+#: waits for the controller and, when it runs, the recorder: ``wait_for_recorders``).
+#: Every node but the plant runs on the plant's ``/clock`` (config/bifmorph.yaml).
 NODE_SET = ("recorder", "monitor", "detector", "scheduler", "controller", "plant")
+#: Nodes stopped before the others: the loop's source.
+STOP_FIRST = ("plant",)
 #: Seconds a node gets to exit after SIGINT before SIGTERM, then SIGKILL.
 STOP_GRACE = 5.0
 
@@ -133,9 +137,24 @@ class Launch:
                 if p.poll() is not None}
 
     def stop(self, grace: float = STOP_GRACE) -> dict[str, int]:
-        """SIGINT every node (reverse start order), escalate after ``grace`` s."""
+        """Stop the plant, then every other node (reverse start order).
+
+        The loop's source goes first, so the observers (the recorder above all)
+        still get its last sample and that sample's answer. Each stage gets
+        SIGINT, escalated to SIGTERM and SIGKILL after ``grace`` s each.
+        """
+        first = {name: p for name, p in self.processes.items() if name in STOP_FIRST}
+        rest = {name: p for name, p in self.processes.items() if name not in STOP_FIRST}
+        for stage in (first, rest):
+            self._stop(list(reversed(stage.values())), grace)
+        for thread in self._threads:
+            thread.join(timeout=1.0)
+        return {name: p.returncode for name, p in self.processes.items()}
+
+    @staticmethod
+    def _stop(processes: list[subprocess.Popen], grace: float) -> None:
         for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            alive = [p for p in reversed(self.processes.values()) if p.poll() is None]
+            alive = [p for p in processes if p.poll() is None]
             for process in alive:
                 try:
                     os.killpg(process.pid, signum)
@@ -147,11 +166,8 @@ class Launch:
                     process.wait(timeout=max(0.0, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     pass
-            if all(p.poll() is not None for p in self.processes.values()):
+            if all(p.poll() is not None for p in processes):
                 break
-        for thread in self._threads:
-            thread.join(timeout=1.0)
-        return {name: p.returncode for name, p in self.processes.items()}
 
 
 def default_node_set(*, scenario: str = "healthy", without=(), overrides: dict | None = None
@@ -171,8 +187,10 @@ def default_node_set(*, scenario: str = "healthy", without=(), overrides: dict |
             raise SystemExit(f"override {key!r} must be NODE.PARAMETER with NODE one of "
                              f"{', '.join(NODE_SET)}")
         per_node.setdefault(node, {})[name] = value
-    return [NodeSpec(name, list(files), per_node.get(name, {}))
-            for name in NODE_SET if name not in without]
+    names = [name for name in NODE_SET if name not in without]
+    if "recorder" in names:  # the bag holds the run from sample 0
+        per_node["plant"] = {"wait_for_recorders": ["recorder"], **per_node.get("plant", {})}
+    return [NodeSpec(name, list(files), per_node.get(name, {})) for name in names]
 
 
 def _parse_override(text: str):

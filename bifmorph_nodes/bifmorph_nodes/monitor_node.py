@@ -42,6 +42,7 @@ import time
 from dataclasses import dataclass
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -309,16 +310,22 @@ class MonitorNode(Node):
             subscription = self._taps.create_subscription(  # taken as bytes: wire.py
                 msg_class, self.resolve_topic_name(topic), lambda msg: None, TAP_QOS, raw=True)
             self._tap_handlers.append((subscription, topic, handler))
-        self.create_timer(cfg.flush_period, self._guarded("monitor", self._drain, count=False))
+        # on the system clock: with use_sim_time, ROS time stands still before the
+        # first /clock and after the plant stops, when the silence report matters
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(cfg.flush_period, self._guarded("monitor", self._drain, count=False),
+                          clock=wall)
         self.create_timer(cfg.portrait_period,
-                          self._guarded("monitor", self.views.log_portrait, count=False))
+                          self._guarded("monitor", self.views.log_portrait, count=False),
+                          clock=wall)
 
         self._jobs = BoundaryJobs()
         if cfg.predict_boundary:
             self._jobs.submit(cfg.boundary)
         self.create_timer(JOB_POLL_PERIOD,
-                          self._guarded("monitor", self._poll_jobs, count=False))
-        self._silence_timer = self.create_timer(cfg.silence_report, self._report_silence)
+                          self._guarded("monitor", self._poll_jobs, count=False), clock=wall)
+        self._silence_timer = self.create_timer(cfg.silence_report, self._report_silence,
+                                                clock=wall)
 
     # - plumbing -
     def _chain_interrupt(self, signum: int) -> None:

@@ -34,6 +34,7 @@ import time
 
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
+from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rosgraph_msgs.msg import Clock
 
 from bifmorph_msgs.msg import ActuatorCommand, DeflectionShape, PlantStatus, SensorSample
@@ -94,7 +95,19 @@ PARAMETERS = (
     ParameterSpec("shape_period", 0.02, "tau between deflection-shape messages", low=0.0),
     ParameterSpec("status_period", 0.05, "tau between status messages", low=0.0),
     ParameterSpec("clock_decimation", 10, "publish /clock every N samples", low=1, high=10000),
+    ParameterSpec("wait_for_recorders", [""], "names of recorder nodes that must subscribe "
+                  "to every topic of the loop before sample 0 ([\"\"]: none)",
+                  read_only=True),
 )
+
+#: Topics that carry data from sample 0 on: every recorder the plant waits for
+#: must be subscribed to each of them that has a publisher, and the plant's own
+#: publishers must have matched every subscriber the graph shows, before sample
+#: 0 goes out. Boundary points are kept for late joiners (BOUNDARY_QOS), the
+#: estimate comes after the first points, and the deflection shape is a
+#: monitoring stream that recordings often leave out.
+RECORDED_FROM_START = (topics.SENSOR, topics.COMMAND, topics.CLOCK, topics.PLANT_STATUS,
+                       topics.GAINS, topics.SCHEDULER_STATUS)
 
 
 def damage_from_lists(locations, widths, levels) -> tuple[DamageRegion, ...]:
@@ -125,7 +138,8 @@ def _config(values: dict) -> dict:
                  "hard_displacement_limit", "shape_period", "status_period"):
         require_range(name, values[name], 0.0, math.inf, low_open=True)
     require_range("sensor_noise", values["sensor_noise"], 0.0, math.inf)
-    return {**values, "panel": params}
+    recorders = tuple(name for name in values["wait_for_recorders"] if name)
+    return {**values, "panel": params, "wait_for_recorders": recorders}
 
 
 def sim_time_parts(tau: float) -> tuple[int, int]:
@@ -156,6 +170,7 @@ class PlantNode(Node):
         self._answered = True  # real time: did the command for the last sample arrive?
         self._last_command_wall = time.monotonic()
         self._started = False
+        self._waiting_for = ""  # what the first sample waits for, as last logged
         self._sample = b""  # the last sample's bytes, said again by the watchdog
         self._clock_msg = Clock()
         self._real_time = cfg["mode"] == "real_time"
@@ -167,8 +182,8 @@ class PlantNode(Node):
                                                  topics.LATCHED_QOS)
         # the loop's two topics go serialized: rclpy's message conversion costs more than
         # the step (wire.py)
-        self.create_subscription(ActuatorCommand, topics.COMMAND, self._on_command,
-                                 topics.LOOP_QOS, raw=True)
+        self._command_sub = self.create_subscription(ActuatorCommand, topics.COMMAND,
+                                                     self._on_command, topics.LOOP_QOS, raw=True)
         self.create_service(SetDamageScenario, topics.SET_DAMAGE_SCENARIO, self._on_set_scenario)
         if self._real_time:
             period = cfg["control_period"] / cfg["real_time_factor"]
@@ -176,7 +191,7 @@ class PlantNode(Node):
         else:
             self._watchdog = self.create_timer(WATCHDOG_PERIOD, self._on_watchdog)
             self._safe_timer = None
-        # lockstep: the first sample starts the loop once the controller listens
+        # the first sample starts the loop once the controller and the recorders listen
         self._start_timer = self.create_timer(0.1, self._on_start)
         self.get_logger().info(
             f"plant ready: panel m={cfg['sections']}, h={cfg['control_period']:g}, "
@@ -235,12 +250,62 @@ class PlantNode(Node):
 
     # -- loop --------------------------------------------------------------------------
 
+    def _missing_for_start(self) -> list[str]:
+        """What sample 0 still waits for, in words; empty: the loop can start.
+
+        The controller: a matched subscriber of the samples and a matched
+        publisher of the commands (else nobody answers, or the answer is lost).
+        Each recorder of ``wait_for_recorders``: a subscription on every topic of
+        :data:`RECORDED_FROM_START` that has a publisher (else its bag misses the
+        run's start). And every subscriber of the plant's own topics on the graph
+        has matched its publisher (else it misses sample 0); a reader whose QoS
+        cannot match the offer never will, and is not waited for.
+        """
+        missing = []
+        commanders = self.count_publishers(topics.COMMAND)
+        if not self._sample_pub.get_subscription_count() or not commanders or \
+                self._command_sub.get_publisher_count() < commanders:
+            missing.append(f"a controller (a matched subscriber of {topics.SENSOR} and "
+                           f"publisher of {topics.COMMAND})")
+        for name in self._cfg["wait_for_recorders"]:
+            absent = [topic for topic in RECORDED_FROM_START if self.count_publishers(topic)
+                      and name not in self._subscriber_names(topic)]
+            if absent:
+                missing.append(f"recorder {name!r} on {', '.join(absent)}")
+        unmatched = [topic for topic, publisher, offer in (
+                         (topics.SENSOR, self._sample_pub, topics.LOOP_QOS),
+                         (topics.CLOCK, self._clock_pub, topics.MONITOR_QOS),
+                         (topics.PLANT_STATUS, self._status_pub, topics.LATCHED_QOS))
+                     if publisher.get_subscription_count() < self._compatible_readers(topic, offer)]
+        if unmatched:
+            missing.append(f"the subscribers of {', '.join(unmatched)} to match")
+        return missing
+
+    def _compatible_readers(self, topic: str, offer) -> int:
+        """Subscriptions to ``topic`` on the graph whose QoS can match ``offer``."""
+        return sum(qos_check_compatible(offer, info.qos_profile)[0] != QoSCompatibility.ERROR
+                   for info in self.get_subscriptions_info_by_topic(
+                       self.resolve_topic_name(topic)))
+
+    def _subscriber_names(self, topic: str) -> set[str]:
+        """Names (bare and fully qualified) of the nodes subscribed to ``topic``."""
+        names = set()
+        for info in self.get_subscriptions_info_by_topic(self.resolve_topic_name(topic)):
+            names.add(info.node_name)
+            names.add(f"{info.node_namespace.rstrip('/')}/{info.node_name}")
+        return names
+
     def _on_start(self) -> None:
-        if self._sample_pub.get_subscription_count() == 0 or \
-                self.count_publishers(topics.COMMAND) == 0:
-            return  # no controller on the graph yet: nobody would answer
+        missing = "; ".join(self._missing_for_start())
+        if missing:
+            if missing != self._waiting_for:  # say what it waits for, again when that changes
+                self._waiting_for = missing
+                self.get_logger().info(f"waiting for {missing} before sample 0")
+            return
         self._start_timer.cancel()
         self._started = True
+        recorders = ", ".join(self._cfg["wait_for_recorders"]) or "none waited for"
+        self.get_logger().info(f"controller matched (recorders: {recorders}): sample 0 goes out")
         self._last_command_wall = time.monotonic()
         self._publish_sample()
         self._publish_status()

@@ -5,12 +5,19 @@ Topics are discovered at run time (the graph is polled every
 each is subscribed raw (no decoding) with a QoS that matches its
 publishers' offers, which are stored in the bag. The subscription callback
 only appends ``(topic, bytes, receive time, send time, sequence)`` to a
-queue; a writer thread compresses chunks and writes the files
-(:mod:`bag.writer`), so the executor keeps up with the closed loop and a
+queue; a writer thread puts them back into receive order (a
+subscription's messages are taken in batches, topic after topic), then
+compresses chunks and writes the files (:mod:`bag.writer`): log times never
+decrease in a file, as in rosbag2's. So the executor keeps up with the closed loop and a
 Ctrl-C/SIGTERM arriving in the main thread can never interrupt a write
 half-way. ``destroy_node`` drains the queue and finishes (indexes) the file.
 Drops are counted from publisher sequence numbers and middleware events
-(:mod:`bag.accounting`) and reported in the periodic status line.
+(:mod:`bag.accounting`), on a volatile topic from its first message on, and
+reported in the periodic status line. Log and publish times are the
+middleware's receive and send times (system clock); the recorded headers
+carry the plant's sim time (``use_sim_time``). The recorder's timers run on
+the steady clock, so discovery goes on before the first ``/clock``; a plant
+with this node in ``wait_for_recorders`` holds sample 0 until it subscribed.
 """
 from __future__ import annotations
 
@@ -21,8 +28,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
 
 from .bag.accounting import TopicCounter
 from .bag.ros_qos import profile_to_dict, request_for_offers
@@ -32,6 +41,7 @@ from .bag.writer import (
     DEFAULT_CHUNK_SIZE,
     BagWriteError,
     BagWriter,
+    LogTimeOrder,
     WriterOptions,
     default_bag_name,
 )
@@ -131,7 +141,7 @@ class _WriterThread(threading.Thread):
         self._stop_requested = threading.Event()
 
     def run(self) -> None:
-        queue, write = self.queue, self.writer.write
+        queue, write, order = self.queue, self.writer.write, LogTimeOrder()
         last_flush = time.monotonic()
         try:
             while True:
@@ -139,7 +149,10 @@ class _WriterThread(threading.Thread):
                 self.max_backlog = max(self.max_backlog, len(queue))
                 with self.lock:
                     while queue:
-                        write(*queue.popleft())
+                        order.push(queue.popleft())
+                    # log times are the middleware's receive times: system clock ns
+                    for item in order.drain() if stopping else order.ready(time.time_ns()):
+                        write(*item)
                     now = time.monotonic()
                     if self.chunk_interval and now - last_flush >= self.chunk_interval:
                         self.writer.flush_chunk()
@@ -182,9 +195,12 @@ class RecorderNode(Node):
         self._started = time.monotonic()
         self._last_status = (self._started, 0)
         self._closed = False
-        self.create_timer(config.discovery_period, self._discover)
+        # on the system clock: with use_sim_time, ROS time stands still until the
+        # plant's first /clock, and the plant's sample 0 waits for this discovery
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(config.discovery_period, self._discover, clock=wall)
         if config.status_period:
-            self.create_timer(config.status_period, self._report)
+            self.create_timer(config.status_period, self._report, clock=wall)
         self.get_logger().info(f"recording to {config.bag_directory} "
                                f"({config.writer.compression} chunks)")
         self._discover()
@@ -220,7 +236,8 @@ class RecorderNode(Node):
             self._writer.add_topic(topic, type_name,
                                    offered_qos_profiles=[profile_to_dict(o) for o in offers],
                                    definition=definition)
-        counter = TopicCounter(single_publisher=len(offers) == 1)
+        counter = TopicCounter(single_publisher=len(offers) == 1, from_start=all(
+            offer.durability == DurabilityPolicy.VOLATILE for offer in offers))
         self._counters[topic] = counter
         append = self._queue.append
         observe = counter.observe
@@ -267,7 +284,8 @@ class RecorderNode(Node):
         self.get_logger().info(
             f"recorded {received} messages on {len(self._counters)} topics "
             f"({rate:.0f} msg/s), {dropped} dropped, writer backlog max "
-            f"{self._thread.max_backlog}, {len(self._writer.files)} file(s)")
+            f"{self._thread.max_backlog}, {self._writer.raised_log_times} log times raised "
+            f"to keep order, {len(self._writer.files)} file(s)")
         if self._thread.error is not None:
             self.get_logger().error(f"bag writer failed: {self._thread.error}")
 

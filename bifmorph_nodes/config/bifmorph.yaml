@@ -3,8 +3,12 @@
 # each node reads its own section. Nondimensional units as in the paper.
 # The panel every node models (plant simulates it, detector and monitor predict
 # its boundary): shared by all nodes through the wildcard section.
+# One clock: every node runs on the plant's simulated /clock (1 s = 1 tau) and
+# stamps its headers with it; the plant IS the clock (and the replay, which
+# republishes a bag's /clock), so it keeps the system clock.
 /**:
   ros__parameters:
+    use_sim_time: true
     sections: 80                 # m
     flow_velocity: 100.0         # lambda
     inplane_load: -9.8696044010893586   # R_x = -pi^2
@@ -16,6 +20,7 @@
 
 plant:
   ros__parameters:
+    use_sim_time: false          # the plant publishes /clock
     model: panel
     scenario: healthy
     damage_locations: [0.0]      # healthy: one region of level 0
@@ -52,6 +57,10 @@ detector:
   ros__parameters:
     baseline_file: ""            # JSON points of a healthy run, for the model-less estimate
     min_points: 1
+
+replay:
+  ros__parameters:
+    use_sim_time: false          # it republishes the bag's /clock
 
 recorder:
   ros__parameters:

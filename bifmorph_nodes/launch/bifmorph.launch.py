@@ -3,8 +3,11 @@
     ros2 launch bifmorph_nodes bifmorph.launch.py [scenario:=mid10] [monitor:=false]
 
 Every node is its own process with ``config/bifmorph.yaml`` and, for a
-damaged scenario, ``config/scenario_<name>.yaml``. Where ros2launch is not
-available, ``python -m bifmorph_nodes.launcher`` does the same.
+damaged scenario, ``config/scenario_<name>.yaml``. Every node but the plant
+runs on the plant's ``/clock`` (``use_sim_time`` in the yaml); the plant's
+sample 0 waits for the controller and, unless ``recorder:=false``, the
+recorder. Where ros2launch is not available, ``python -m
+bifmorph_nodes.launcher`` does the same.
 """
 import os
 
@@ -24,8 +27,12 @@ def _nodes(context):
     scenario = LaunchConfiguration('scenario').perform(context)
     if scenario != 'healthy':
         files.append(os.path.join(config, f'scenario_{scenario}.yaml'))
+    # the plant's sample 0 waits for the recorder (the bag holds the whole run)
+    recording = IfCondition(LaunchConfiguration('recorder')).evaluate(context)
+    plant = [{'wait_for_recorders': ['recorder'] if recording else ['']}]
     return [
-        Node(package='bifmorph_nodes', executable=name, name=name, parameters=files,
+        Node(package='bifmorph_nodes', executable=name, name=name,
+             parameters=files + (plant if name == 'plant' else []),
              output='screen', condition=IfCondition(LaunchConfiguration(name)))
         for name in NODE_SET
     ]

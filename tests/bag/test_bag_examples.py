@@ -3,8 +3,10 @@
 Skipped until the bags exist. For each bag: it is finished and indexed,
 ``bifmorph bag analyze`` re-detects the recorded boundary points from the
 recorded samples and gains (exit 0), |w| at the sensor never reached the
-plant's hard limit, and replaying the boundary points into a fresh detector
-reproduces the recorded damage estimate.
+plant's hard limit, replaying the boundary points into a fresh detector
+reproduces the recorded damage estimate, the bag holds every sample and
+command from step 0 on, its log times never decrease (chunks do not
+overlap), and every header is stamped on the plant's simulated clock.
 """
 from __future__ import annotations
 
@@ -14,6 +16,14 @@ import time
 from pathlib import Path
 
 import pytest
+from bag_checks import (
+    COMMAND,
+    SENSOR,
+    loop_steps,
+    mcap_files,
+    order_problems,
+    stamps_off_the_sim_clock,
+)
 
 from bifmorph_nodes.bag.reader import open_bag
 
@@ -21,6 +31,10 @@ BAGS = Path(__file__).resolve().parents[2] / "bags"
 EXAMPLES = ("healthy_sweep", "mid10_sweep")
 #: plant.hard_displacement_limit in config/bifmorph.yaml (W/h).
 HARD_LIMIT = 1.0
+#: How far a header stamp may trail the newest recorded sample (sim s): 100
+#: samples at the bags' h = 0.001 (the scheduler and detector stamp with the
+#: last /clock, one per 10 samples, and may work behind the recorder).
+STAMP_TOLERANCE = 0.1
 
 
 def example(name: str) -> Path:
@@ -96,3 +110,24 @@ def test_replayed_points_give_a_fresh_detector_the_recorded_estimate(
     assert got.best_location == pytest.approx(want.best_location, abs=1e-9)
     assert got.best_level == pytest.approx(want.best_level, rel=1e-6, abs=1e-9)
     assert got.best_level_std == pytest.approx(want.best_level_std, rel=1e-6, abs=1e-12)
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_example_bag_holds_every_sample_and_command_from_step_0(name):
+    steps = loop_steps(example(name))
+    last = max(steps[SENSOR])
+    assert steps[SENSOR][0] == 0 and steps[COMMAND][0] == 0
+    assert sorted(set(steps[SENSOR])) == list(range(last + 1))
+    assert set(steps[COMMAND]) == set(steps[SENSOR])
+    assert len(steps[SENSOR]) == len(steps[COMMAND])
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_example_bag_passes_the_strict_message_order_check(name):
+    for path in mcap_files(example(name)):
+        assert order_problems(path)[:3] == []
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_example_bag_headers_are_on_the_sim_clock(name):
+    assert stamps_off_the_sim_clock(example(name), STAMP_TOLERANCE)[:3] == []

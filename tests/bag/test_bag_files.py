@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from bag_checks import order_problems
 from bag_samples import all_types, sample, topic_of
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -24,7 +25,7 @@ from bifmorph_nodes.bag.qos import dump_profiles, load_profiles
 from bifmorph_nodes.bag.reader import BagError, BagNotFoundError, open_bag
 from bifmorph_nodes.bag.schema import SEPARATOR, definition_text, full_definition
 from bifmorph_nodes.bag.selection import TopicSelection
-from bifmorph_nodes.bag.writer import BagWriteError, BagWriter, WriterOptions
+from bifmorph_nodes.bag.writer import BagWriteError, BagWriter, LogTimeOrder, WriterOptions
 from bifmorph_nodes.core.validation import ParameterError
 from bifmorph_nodes.recorder_node import message_class
 
@@ -97,7 +98,7 @@ def test_counter_counts_gaps_of_one_publisher_only():
     assert several.dropped == 3
 
 
-def test_losses_before_the_first_message_are_not_the_recordings():
+def test_losses_before_the_first_message_are_not_the_recordings_on_a_latched_topic():
     # a latched writer of depth 1 replaces its sample while a new subscription
     # matches: the middleware reports it lost before anything was received
     counter = TopicCounter()
@@ -107,6 +108,17 @@ def test_losses_before_the_first_message_are_not_the_recordings():
     assert counter.dropped == 0
     counter.lost(2)
     assert counter.dropped == 2
+
+
+def test_a_volatile_topic_counts_what_it_missed_from_the_publishers_first_message():
+    late = TopicCounter(from_start=True)  # subscribed after 29 messages had gone out
+    for sequence in (30, 31, 33):
+        late.observe(sequence)
+    assert (late.received, late.dropped) == (3, 29 + 1)
+    in_time = TopicCounter(from_start=True)
+    for sequence in (1, 2, 3):
+        in_time.observe(sequence)
+    assert in_time.dropped == 0
 
 
 # -- writer -> readers ------------------------------------------------------------------
@@ -178,6 +190,45 @@ def test_split_files_read_back_in_order(tmp_path, options):
     if "split_duration" in options:
         for file in summary.files:
             assert file.end - file.start < 0.02e9
+
+
+def test_log_time_order_puts_batches_of_two_topics_back_in_receive_order():
+    order = LogTimeOrder(window=0.5)
+    # one subscription's batch, then the other's: interleaved in receive time
+    for item in [("/a", b"", T0 + i * 2 * MS, 0, i) for i in range(5)] + \
+            [("/b", b"", T0 + (i * 2 + 1) * MS, 0, i) for i in range(5)]:
+        order.push(item)
+    assert order.ready(T0 + 499 * MS) == []  # nothing is older than the window yet
+    first = order.ready(T0 + 503 * MS)  # received up to T0 + 3 ms
+    assert [item[2] - T0 for item in first] == [0, MS, 2 * MS, 3 * MS]
+    rest = order.drain()
+    assert [item[2] - T0 for item in rest] == [i * MS for i in range(4, 10)]
+    assert len(order) == 0
+
+
+def test_log_times_never_decrease_in_a_file_and_chunks_do_not_overlap(tmp_path):
+    """A message that comes in below the latest log time is raised to it."""
+    type_name = "bifmorph_msgs/msg/SensorSample"
+    data = serialize_message(sample(type_name, 0))
+    with BagWriter(tmp_path / "b", WriterOptions(chunk_size=1024)) as writer:
+        writer.add_topic("/s", type_name, offered_qos_profiles=[RELIABLE])
+        writer.add_topic("/c", type_name, offered_qos_profiles=[RELIABLE])
+        for batch in range(20):  # 10 of /s, then the 10 of /c received in between
+            for topic, offset in (("/s", 0), ("/c", 1)):
+                for i in range(10):
+                    time = T0 + (batch * 20 + 2 * i + offset) * MS
+                    writer.write(topic, data, time, time - 1000, i + 1)
+    assert writer.raised_log_times == 20 * 9  # every /c message but each batch's last
+    (path,) = writer.files
+    assert order_problems(path) == []
+    with open(path, "rb") as stream:
+        reader = make_reader(stream)
+        assert len(reader.get_summary().chunk_indexes) > 2
+        messages = [m for _, _, m in reader.iter_messages(log_time_order=False)]
+    times = [m.log_time for m in messages]
+    assert times == sorted(times) and len(times) == 400
+    publish_times = [m.publish_time for m in messages]
+    assert publish_times != sorted(publish_times)  # the send times are kept as they were
 
 
 def test_writer_refuses_a_non_empty_directory(tmp_path):

@@ -4,14 +4,21 @@ A DDS subscription that falls behind loses samples silently (its keep-last
 history overwrites the oldest). The publisher numbers its samples
 (``publication_sequence_number`` in rclpy's message info), so with a single
 publisher on the topic a jump in that number is a count of lost messages. A
-lower number than before is a restarted publisher, not a loss; the first
-sample seen only sets the baseline (latched samples of a topic that existed
-before the recorder are not losses either). With several publishers the
+lower number than before is a restarted publisher, not a loss. The
+publisher numbers from 1, so on a volatile topic (``from_start``) the first
+sample seen also counts the ones before it: a recorder that subscribed after
+the run began says what it missed. On a latched (transient-local) topic the
+first sample only sets the baseline: the writer keeps its newest samples
+for late joiners, and the ones it replaced before the recorder existed are
+not the recording's losses. With several publishers the
 numbers interleave and only the middleware's "message lost" events count.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+#: The sequence number a publisher gives its first sample (DDS counts from 1).
+FIRST_SEQUENCE = 1
 
 
 @dataclass
@@ -22,6 +29,7 @@ class TopicCounter:
     sequence_gaps: int = 0
     lost_events: int = 0
     single_publisher: bool = True
+    from_start: bool = False
     _last_sequence: int | None = None
 
     def observe(self, sequence: int | None) -> None:
@@ -30,6 +38,8 @@ class TopicCounter:
         if not sequence:
             return
         last = self._last_sequence
+        if last is None and self.from_start:
+            last = FIRST_SEQUENCE - 1
         if self.single_publisher and last is not None and sequence > last + 1:
             self.sequence_gaps += sequence - last - 1
         self._last_sequence = sequence

@@ -4,7 +4,13 @@ Each file has profile ``ros2``, one ``ros2msg`` schema per type (full
 definition, :mod:`.schema`), one ``cdr`` channel per topic with the
 ``offered_qos_profiles`` and ``topic_type_hash`` metadata rosbag2 writes,
 chunks compressed with zstd (or lz4, or none), message log time = receive
-time and publish time = send time. Finished files carry the summary and
+time and publish time = send time. Log times are non-decreasing in every
+file, as rosbag2 writes them (it stamps each message as its one callback
+thread takes it): a recorder hands messages over in :class:`LogTimeOrder`'s
+order, and :meth:`BagWriter.write` raises a log time that still comes in
+below the file's latest to that latest (counted in ``raised_log_times``), so
+``mcap doctor --strict-message-order`` passes and chunks never overlap in
+time. Finished files carry the summary and
 indexes and a ``rosbag2`` metadata record; ``metadata.yaml`` is rewritten on
 every split and on close.
 
@@ -15,6 +21,8 @@ recovers the rest.
 """
 from __future__ import annotations
 
+import heapq
+import itertools
 import os
 import time
 from dataclasses import dataclass, field
@@ -46,6 +54,16 @@ DEFAULT_CHUNK_SIZE = 768 * 1024
 
 #: MCAP header ``library`` field (free text naming the writer).
 LIBRARY = "bifmorph recorder (rosbag2 mcap format)"
+
+
+#: Wall seconds a recorder holds messages back to put them in receive order:
+#: each subscription is taken in batches (up to 200 messages, ~60 ms of a
+#: 3500 steps/s loop) one topic after the other, and a busy executor takes them
+#: later still; 1 s covers that with a margin, and costs ~8000 messages of memory.
+REORDER_WINDOW = 1.0
+
+#: Nanoseconds per second.
+NANOSECONDS = 1_000_000_000
 
 
 class BagWriteError(BifmorphError, OSError):
@@ -151,6 +169,47 @@ def default_bag_name(now: float | None = None) -> str:
     return time.strftime("bifmorph_%Y_%m_%d-%H_%M_%S", time.localtime(now))
 
 
+class LogTimeOrder:
+    """Puts messages taken from several subscriptions back into receive order.
+
+    Items are tuples whose third element is the log (receive) time in
+    nanoseconds, e.g. ``(topic, data, log_time, publish_time, sequence)``.
+    :meth:`ready` hands back, sorted by log time (ties in arrival order),
+    those received more than ``window`` seconds before ``now``; a message that
+    arrives later than that may still be out of order and is raised by the
+    writer. :meth:`drain` hands back everything.
+
+    Parameters
+    ----------
+    window : float
+        Seconds a message is held back (>= 0).
+    """
+
+    def __init__(self, window: float = REORDER_WINDOW):
+        self._window = int(require_positive("window", window, allow_zero=True) * NANOSECONDS)
+        self._heap: list = []
+        self._arrival = itertools.count()
+
+    def __len__(self) -> int:
+        return len(self._heap)
+
+    def push(self, item: tuple) -> None:
+        """Hold one message."""
+        heapq.heappush(self._heap, (item[2], next(self._arrival), item))
+
+    def ready(self, now: int) -> list[tuple]:
+        """Messages received before ``now - window`` (ns since the epoch), oldest first."""
+        heap, due = self._heap, now - self._window
+        out = []
+        while heap and heap[0][0] <= due:
+            out.append(heapq.heappop(heap)[2])
+        return out
+
+    def drain(self) -> list[tuple]:
+        """Every held message, oldest first."""
+        return [heapq.heappop(self._heap)[2] for _ in range(len(self._heap))]
+
+
 class BagWriter:
     """Writes one bag directory ``directory`` (created; must not exist or be empty).
 
@@ -186,6 +245,9 @@ class BagWriter:
         self._schemas: dict[str, int] = {}
         self._definitions: dict[str, str] = {}
         self._closed = False
+        self._latest_log_time = 0
+        #: Messages whose log time came in below the latest written and was raised to it.
+        self.raised_log_times = 0
         self._open_file()
 
     # -- files ------------------------------------------------------------------
@@ -272,18 +334,22 @@ class BagWriter:
         """Append one serialized message (times in nanoseconds since the epoch).
 
         Splits first when the current file is past ``split_size`` or
-        ``split_duration``.
+        ``split_duration``. A log time below the latest one written is raised
+        to it (and counted in ``raised_log_times``): log times never decrease.
         """
+        if log_time < self._latest_log_time:
+            log_time = self._latest_log_time
+            self.raised_log_times += 1
+        self._latest_log_time = log_time
         current = self._files[-1]
         if current.message_count and self._split_due(current, log_time):
             self.split()
             current = self._files[-1]
         self._writer.add_message(self._channels[topic], log_time, data, publish_time,
                                  sequence & 0xFFFFFFFF)
-        if current.start is None or log_time < current.start:
+        if current.start is None:
             current.start = log_time
-        if current.end is None or log_time > current.end:
-            current.end = log_time
+        current.end = log_time
         current.message_count += 1
         self.topics[topic].message_count += 1
 
