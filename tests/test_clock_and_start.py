@@ -38,10 +38,11 @@ ALONE = 3.0
 RUN = 3.0
 #: Wall seconds a node gets to exit after SIGINT (generous: two loaded cores).
 STOP_TIMEOUT = 15.0
-#: How far a stamp may trail the newest recorded sample (sim s): the scheduler
-#: stamps with the last /clock (one per clock_decimation = 10 samples; measured
-#: lag 10-12 samples) and may work behind the recorder: 200 samples.
-STAMP_TOLERANCE = 200 * H
+#: How many samples a stamp may trail the plant's sim time when it was sent:
+#: the scheduler stamps with the last /clock it has (one per clock_decimation =
+#: 10 samples; 10-12 samples behind in a quiet run) and may work behind the
+#: plant, at most as far as the loop's history holds.
+STAMP_LAG = topics.LOOP_QOS.depth
 
 
 def node_params(node: str, **params) -> dict:
@@ -107,4 +108,4 @@ def test_a_recorded_run_holds_every_step_in_order_on_the_sim_clock(node_process,
     assert len(steps[SENSOR]) == len(steps[COMMAND])
     for path in mcap_files(bag):
         assert order_problems(path) == []
-    assert stamps_off_the_sim_clock(bag, STAMP_TOLERANCE) == []
+    assert stamps_off_the_sim_clock(bag, STAMP_LAG) == []

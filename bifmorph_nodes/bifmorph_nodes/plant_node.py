@@ -176,7 +176,7 @@ class PlantNode(Node):
         self._real_time = cfg["mode"] == "real_time"
 
         self._sample_pub = self.create_publisher(SensorSample, topics.SENSOR, topics.LOOP_QOS)
-        self._clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.MONITOR_QOS)
+        self._clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
         self._shape_pub = self.create_publisher(DeflectionShape, topics.SHAPE, topics.MONITOR_QOS)
         self._status_pub = self.create_publisher(PlantStatus, topics.PLANT_STATUS,
                                                  topics.LATCHED_QOS)
@@ -274,7 +274,7 @@ class PlantNode(Node):
                 missing.append(f"recorder {name!r} on {', '.join(absent)}")
         unmatched = [topic for topic, publisher, offer in (
                          (topics.SENSOR, self._sample_pub, topics.LOOP_QOS),
-                         (topics.CLOCK, self._clock_pub, topics.MONITOR_QOS),
+                         (topics.CLOCK, self._clock_pub, topics.CLOCK_QOS),
                          (topics.PLANT_STATUS, self._status_pub, topics.LATCHED_QOS))
                      if publisher.get_subscription_count() < self._compatible_readers(topic, offer)]
         if unmatched:

@@ -48,11 +48,18 @@ BOUNDARY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
-#: Monitoring streams (the deflection shape, ``/clock``; the monitor's status
-#: readers): volatile, so a late joiner gets nothing stale. The depth is how
-#: far the recorder may lag before the writer forgets a message: at 10 it lost
-#: ``/clock`` and shapes behind a 4000 steps/s loop; 100 is 0.25 s of ``/clock``
-#: (one per 10 samples), 1 s of shapes.
+#: Monitoring streams (the deflection shape; the monitor's status readers):
+#: volatile, so a late joiner gets nothing stale. The depth is how far the
+#: recorder may lag before the writer forgets a message: at 10 it lost shapes
+#: behind a 4000 steps/s loop; 100 is 1 s of shapes.
 MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+
+#: ``/clock`` (one per ``clock_decimation`` = 10 samples): every node but the
+#: plant runs on it, and a bag replays it. Volatile like the monitoring streams,
+#: but as deep as the loop's history in samples (1000 = 10,000 samples): at 100
+#: the recorder behind a loop on two loaded cores lost 52 of 4178 in one sweep.
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)

@@ -1,4 +1,4 @@
-"""Checks of a recorded bag made with the mcap library alone (not the project's reader).
+"""Checks of a recorded bag with the mcap library and rclpy (not the project's reader).
 
 * :func:`order_problems`: the equivalent of ``mcap doctor --strict-message-order``:
   messages read in file order have non-decreasing log times, and no two chunks'
@@ -9,16 +9,22 @@
 """
 from __future__ import annotations
 
+import bisect
 import itertools
+import struct
 from pathlib import Path
 
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
-from mcap_ros2.decoder import DecoderFactory
+from rclpy.serialization import deserialize_message
+
+from bifmorph_msgs.msg import ActuatorCommand, SensorSample
 
 SENSOR = "/sensor/sample"
 COMMAND = "/actuator/command"
 NANOSECONDS = 1e9
+#: Bytes of the CDR encapsulation header before a serialized message's fields.
+CDR_ENCAPSULATION = 4
 #: A stamp may lead the newest recorded sample by one period (and a rounding's
 #: worth: stamps are whole nanoseconds).
 LEAD = 1.001
@@ -51,43 +57,75 @@ def order_problems(path: Path) -> list[str]:
     return problems
 
 
-def decoded(bag: Path):
-    """``(topic, log_time, message)`` of every message, in file order."""
+def _raw(bag: Path):
+    """``(topic, schema name, publish_time, data)`` of every message, in file order."""
     for path in mcap_files(bag):
         with open(path, "rb") as stream:
-            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-            for _, channel, message, ros_msg in reader.iter_decoded_messages(
+            for schema, channel, message in make_reader(stream).iter_messages(
                     log_time_order=False):
-                yield channel.topic, message.log_time, ros_msg
+                yield channel.topic, schema.name, message.publish_time, message.data
+
+
+def _stamp(data: bytes) -> float:
+    """The stamp of a CDR message that begins with a ``std_msgs/Header``, in s.
+
+    After the 4-byte encapsulation header: int32 sec, uint32 nanosec.
+    """
+    sec, nanosec = struct.unpack_from("<iI", data, CDR_ENCAPSULATION)
+    return sec + nanosec / NANOSECONDS
+
+
+def _with_header(schema_data: bytes) -> bool:
+    """Whether a ``ros2msg`` definition's first field is ``std_msgs/Header header``."""
+    for line in schema_data.decode().splitlines():
+        field = line.split("#", 1)[0]
+        if field.strip() and "=" not in field:  # not a comment, blank or constant
+            return field.split() == ["std_msgs/Header", "header"]
+    return False
 
 
 def loop_steps(bag: Path) -> dict[str, list[int]]:
     """Steps of the recorded samples and commands, in file order."""
     steps = {SENSOR: [], COMMAND: []}
-    for topic, _, msg in decoded(bag):
+    types = {SENSOR: SensorSample, COMMAND: ActuatorCommand}
+    for topic, _, _, data in _raw(bag):
         if topic in steps:
-            steps[topic].append(msg.step)
+            steps[topic].append(deserialize_message(data, types[topic]).step)
     return steps
 
 
-def stamps_off_the_sim_clock(bag: Path, lag: float) -> list[str]:
+def stamps_off_the_sim_clock(bag: Path, lag: int) -> list[str]:
     """Header stamps that do not lie on the plant's sim clock.
 
-    A stamp is compared with the sim time of the newest sample recorded before
-    the message (0 before the first): it may trail it by ``lag`` s (a node that
-    stamps with the last ``/clock`` it has, or works behind the recorder) and
-    lead it by one sample period (the answer to a sample recorded after it).
-    A wall-clock stamp (~1.8e9 s) leads it by far.
+    A stamp is compared with the plant's sim time when the message was sent:
+    that of the newest sample the plant had sent by the message's publish time
+    (both are the senders' system-clock times; 0 before the first sample). It
+    may trail it by ``lag`` samples (a node stamps with the last ``/clock`` it
+    has, one per ``clock_decimation`` samples, and may work behind the plant)
+    and lead it by one sample (a sample's answer carries its stamp). A
+    wall-clock stamp (~1.8e9 s) leads it by far.
     """
-    problems = []
-    sim_time, period = 0.0, 0.0
-    for topic, _, msg in decoded(bag):
+    with_header = {}
+    for path in mcap_files(bag):
+        with open(path, "rb") as stream:
+            for schema in make_reader(stream).get_summary().schemas.values():
+                with_header[schema.name] = _with_header(schema.data)
+    sent, sim_times, period, stamped = [], [], 0.0, []
+    for topic, schema_name, publish_time, data in _raw(bag):
         if topic == SENSOR:
-            sim_time, period = msg.sim_time, msg.control_period
-        header = getattr(msg, "header", None)
-        if header is None:
-            continue
-        stamp = header.stamp.sec + header.stamp.nanosec / NANOSECONDS
-        if not sim_time - lag <= stamp <= sim_time + period * LEAD:
+            sample = deserialize_message(data, SensorSample)
+            sent.append(publish_time)
+            sim_times.append(sample.sim_time)
+            period = sample.control_period
+        if with_header[schema_name]:
+            stamped.append((topic, publish_time, _stamp(data)))
+    order = sorted(range(len(sent)), key=sent.__getitem__)
+    sent = [sent[i] for i in order]
+    sim_times = [sim_times[i] for i in order]
+    problems = []
+    for topic, publish_time, stamp in stamped:
+        newest = bisect.bisect_right(sent, publish_time) - 1
+        sim_time = sim_times[newest] if newest >= 0 else 0.0
+        if not sim_time - lag * period <= stamp <= sim_time + period * LEAD:
             problems.append(f"{topic}: stamp {stamp:.6f} s, sim time {sim_time:.6f}")
     return problems

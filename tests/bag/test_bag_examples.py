@@ -26,15 +26,20 @@ from bag_checks import (
 )
 
 from bifmorph_nodes.bag.reader import open_bag
+from bifmorph_nodes.topics import LOOP_QOS
 
 BAGS = Path(__file__).resolve().parents[2] / "bags"
 EXAMPLES = ("healthy_sweep", "mid10_sweep")
 #: plant.hard_displacement_limit in config/bifmorph.yaml (W/h).
 HARD_LIMIT = 1.0
-#: How far a header stamp may trail the newest recorded sample (sim s): 100
-#: samples at the bags' h = 0.001 (the scheduler and detector stamp with the
-#: last /clock, one per 10 samples, and may work behind the recorder).
-STAMP_TOLERANCE = 0.1
+#: How many samples a header stamp may trail the plant's sim time when it was
+#: sent: nodes stamp with the last /clock they have (one per 10 samples) and may
+#: work behind the plant, at most as far as the loop's history holds (further
+#: behind, they would lose samples). Measured in the bags, recorded on two
+#: loaded cores: the scheduler's status up to 2300 samples behind, the
+#: detector's estimate 1500 (stamped when its points came in). Wall-clock
+#: stamps (~1.8e9 s) fail by far.
+STAMP_LAG = LOOP_QOS.depth
 
 
 def example(name: str) -> Path:
@@ -130,4 +135,4 @@ def test_example_bag_passes_the_strict_message_order_check(name):
 
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_example_bag_headers_are_on_the_sim_clock(name):
-    assert stamps_off_the_sim_clock(example(name), STAMP_TOLERANCE)[:3] == []
+    assert stamps_off_the_sim_clock(example(name), STAMP_LAG)[:3] == []
