@@ -2,77 +2,11 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 31425171271
+    nanoseconds: 81953287430
   starting_time:
-    nanoseconds_since_epoch: 1797231724476349050
-  message_count: 108209
+    nanoseconds_since_epoch: 1797510624304876622
+  message_count: 96491
   topics_with_message_count:
-  - topic_metadata:
-      name: /clock
-      type: rosgraph_msgs/msg/Clock
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-    message_count: 5226
-  - topic_metadata:
-      name: /plant/status
-      type: bifmorph_msgs/msg/PlantStatus
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_d05e674a781fca54dd55f4c4398f39bd74805a381652df64661bb4b51c639a67
-    message_count: 1044
-  - topic_metadata:
-      name: /sensor/sample
-      type: bifmorph_msgs/msg/SensorSample
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_2c98236b286f6499e6b31ee6c4ce9403b74d5acf16dfe1d46a6e18b7e36b5981
-    message_count: 52194
   - topic_metadata:
       name: /actuator/command
       type: bifmorph_msgs/msg/ActuatorCommand
@@ -94,7 +28,29 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_0a93ca46e221b8dada976ebfe4fc0cc0a296ca1bbae90ca6826822cc645bc130
-    message_count: 48758
+    message_count: 45108
+  - topic_metadata:
+      name: /detector/estimate
+      type: bifmorph_msgs/msg/DamageEstimate
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_df38eebf18f2179d844a41b3947bd7cc0410f8f55c49af97ee68d9a78dbb3aac
+    message_count: 1
   - topic_metadata:
       name: /boundary/points
       type: bifmorph_msgs/msg/BoundaryPoint
@@ -138,29 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_7552e1d013172b1f7ef592a5d1bd0f08eea9fc3ff102a2c7afd065fd834bc89d
-    message_count: 7
-  - topic_metadata:
-      name: /detector/estimate
-      type: bifmorph_msgs/msg/DamageEstimate
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_df38eebf18f2179d844a41b3947bd7cc0410f8f55c49af97ee68d9a78dbb3aac
-    message_count: 1
+    message_count: 9
   - topic_metadata:
       name: /scheduler/status
       type: bifmorph_msgs/msg/SchedulerStatus
@@ -182,7 +116,73 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_00e879e06e0fa1edcd954a34e601aed431b6482f567ee0bf2f2379c54d5e9dda
-    message_count: 978
+    message_count: 884
+  - topic_metadata:
+      name: /clock
+      type: rosgraph_msgs/msg/Clock
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
+    message_count: 4511
+  - topic_metadata:
+      name: /plant/status
+      type: bifmorph_msgs/msg/PlantStatus
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_d05e674a781fca54dd55f4c4398f39bd74805a381652df64661bb4b51c639a67
+    message_count: 869
+  - topic_metadata:
+      name: /sensor/sample
+      type: bifmorph_msgs/msg/SensorSample
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_2c98236b286f6499e6b31ee6c4ce9403b74d5acf16dfe1d46a6e18b7e36b5981
+    message_count: 45108
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -190,10 +190,10 @@ rosbag2_bagfile_information:
   files:
   - path: mid10_sweep_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797231724476349050
+      nanoseconds_since_epoch: 1797510624304876622
     duration:
-      nanoseconds: 31425171271
-    message_count: 108209
+      nanoseconds: 81953287430
+    message_count: 96491
   custom_data:
     mcap_chunk_compression: zstd
   ros_distro: jazzy

@@ -32,6 +32,7 @@ SENSOR_TYPE = "bifmorph_msgs/msg/SensorSample"
 GAINS_TYPE = "bifmorph_msgs/msg/FeedbackGains"
 BOUNDARY_TYPE = "bifmorph_msgs/msg/BoundaryPoint"
 ESTIMATE_TYPE = "bifmorph_msgs/msg/DamageEstimate"
+COMMAND_TYPE = "bifmorph_msgs/msg/ActuatorCommand"
 
 #: Two-sided 95 % normal quantile: estimates agree within this many combined sigmas.
 AGREEMENT_Z = 1.96
@@ -168,6 +169,7 @@ class AnalysisResult:
 class _Record:
     samples: list = field(default_factory=list)   # (step, sim_time, w, w', log_time)
     gains: list = field(default_factory=list)     # (log_time, message)
+    answers: dict = field(default_factory=dict)   # step -> gains_sequence of its command
     points: dict = field(default_factory=dict)    # (scenario, b, index) -> message
     estimates: list = field(default_factory=list)
 
@@ -181,6 +183,8 @@ def _read(bag: Bag) -> _Record:
                                    message.log_time))
         elif message.type == GAINS_TYPE:
             record.gains.append((message.log_time, m))
+        elif message.type == COMMAND_TYPE:
+            record.answers[m.step] = m.gains_sequence
         elif message.type == BOUNDARY_TYPE:
             record.points[(m.scenario, m.b, m.index)] = m
         elif message.type == ESTIMATE_TYPE:
@@ -191,8 +195,14 @@ def _read(bag: Bag) -> _Record:
 # -- re-detection ----------------------------------------------------------------------
 
 def measure_probes(samples: list, gains: list, *, settle: float, dwell: float = math.inf,
-                   mode_band=(0.0, math.inf)) -> list[Probe]:
-    """Growth rate of every kicked dwell (see the module notes)."""
+                   mode_band=(0.0, math.inf), answers: dict | None = None) -> list[Probe]:
+    """Growth rate of every kicked dwell (see the module notes).
+
+    ``answers`` maps a step to the ``gains_sequence`` its recorded command
+    carries: a dwell then starts at the first sample answered with its gains,
+    not at ``apply_from_step`` (a controller on loaded cores took gains up to
+    ~1000 samples late, and a window from ``apply_from_step`` mixed two gains).
+    """
     from ..core.onset import estimate_modes
 
     if not samples or not gains:
@@ -201,11 +211,15 @@ def measure_probes(samples: list, gains: list, *, settle: float, dwell: float = 
     data = np.array([samples[i][:4] for i in order], dtype=float)
     received = np.array([samples[i][4] for i in order])
     steps, times = data[:, 0], data[:, 1]
+    sequences = np.array([(answers or {}).get(int(step), -1) for step in steps])
     starts = []
     for log_time, g in sorted(gains, key=lambda item: item[0]):
         from_step = getattr(g, "apply_from_step", 0)
         start = (int(np.searchsorted(steps, from_step)) if from_step
                  else int(np.searchsorted(received, log_time)))
+        if answers:
+            answered = np.flatnonzero(sequences[start:] == g.sequence)
+            start = start + int(answered[0]) if answered.size else len(data)
         starts.append((start, g))
     probes = []
     for (start, g), (end, _) in zip(starts, starts[1:] + [(len(data), None)], strict=True):
@@ -308,7 +322,8 @@ def analyze_bag(bag: Bag, *, settle: float | None = None,
     record = _read(bag)
     notes = []
     probes = measure_probes(record.samples, record.gains, settle=settle,
-                            dwell=defaults.dwell, mode_band=defaults.mode_band)
+                            dwell=defaults.dwell, mode_band=defaults.mode_band,
+                            answers=record.answers)
     redetected = redetect(probes)
     recorded_msgs = sorted(record.points.values(), key=lambda m: (m.b, m.index))
     recorded = [Point(m.b, m.a, m.a_lower, m.a_upper, m.frequency) for m in recorded_msgs]
