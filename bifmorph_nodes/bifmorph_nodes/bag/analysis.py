@@ -6,7 +6,8 @@ From the bag's messages (found by type, so any namespace works):
    live scheduler and detector published);
 2. a re-detection of the boundary from the raw record: the ``SensorSample``
    stream is cut into probes at every ``FeedbackGains`` message with a kick
-   (one dwell each: from the step the gains apply, minus the scheduler's
+   (one dwell each: from the first sample whose recorded command carries
+   those gains, else from the step they apply, minus the scheduler's
    ``settle``), the growth rate of each probe is estimated from ``w`` and
    ``w'`` with :func:`core.onset.estimate_modes` (the scheduler's own
    estimator), and for each ``b`` the sign change is bracketed between the
