@@ -4,8 +4,11 @@
 
 Every node is its own process with ``config/bifmorph.yaml`` and, for a
 damaged scenario, ``config/scenario_<name>.yaml``; an unknown scenario stops
-the launch before any node starts, with the list of valid ones. Where
-ros2launch is not available, ``python -m bifmorph_nodes.launcher`` does the same.
+the launch before any node starts, with the list of valid ones. Every node but
+the plant runs on the plant's ``/clock`` (``use_sim_time`` in the yaml); the
+plant's sample 0 waits for the controller and, unless ``recorder:=false``, the
+recorder. Where ros2launch is not available, ``python -m
+bifmorph_nodes.launcher`` does the same.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -23,8 +26,12 @@ def _nodes(context):
     files = [str(path) for path in scenario_files(
         LaunchConfiguration('scenario').perform(context), installed_config_dir(),
         argument='scenario')]
+    # the plant's sample 0 waits for the recorder (the bag holds the whole run)
+    recording = IfCondition(LaunchConfiguration('recorder')).evaluate(context)
+    plant = [{'wait_for_recorders': ['recorder'] if recording else ['']}]
     return [
-        Node(package='bifmorph_nodes', executable=name, name=name, parameters=files,
+        Node(package='bifmorph_nodes', executable=name, name=name,
+             parameters=files + (plant if name == 'plant' else []),
              output='screen', condition=IfCondition(LaunchConfiguration(name)))
         for name in NODE_SET
     ]

@@ -3,8 +3,11 @@
 Skipped until the bags exist. For each bag: it is finished and indexed,
 ``bifmorph bag analyze`` re-detects the recorded boundary points from the
 recorded samples and gains (exit 0), |w| at the sensor never reached the
-plant's hard limit, and replaying the boundary points into a fresh detector
-gives the recorded damage estimate within the stated uncertainties.
+plant's hard limit, replaying the boundary points into a fresh detector
+gives the recorded damage estimate within the stated uncertainties, the bag
+holds every sample and command from step 0 on, its log times never decrease
+(chunks do not overlap), and every header is stamped on the plant's simulated
+clock.
 """
 from __future__ import annotations
 
@@ -14,14 +17,31 @@ import time
 from pathlib import Path
 
 import pytest
+from bag_checks import (
+    COMMAND,
+    SENSOR,
+    loop_steps,
+    mcap_files,
+    order_problems,
+    stamps_off_the_sim_clock,
+)
 
 from bifmorph_nodes.bag.analysis import compare_estimates, estimate_summary
 from bifmorph_nodes.bag.reader import open_bag
+from bifmorph_nodes.topics import LOOP_QOS
 
 BAGS = Path(__file__).resolve().parents[2] / "bags"
 EXAMPLES = ("healthy_sweep", "mid10_sweep")
 #: plant.hard_displacement_limit in config/bifmorph.yaml (W/h).
 HARD_LIMIT = 1.0
+#: How many samples a header stamp may trail the plant's sim time when it was
+#: sent: nodes stamp with the last /clock they have (one per 10 samples) and may
+#: work behind the plant, at most as far as the loop's history holds (further
+#: behind, they would lose samples). Measured in the bags, recorded on two
+#: loaded cores: the scheduler's status up to 2300 samples behind, the
+#: detector's estimate 1500 (stamped when its points came in). Wall-clock
+#: stamps (~1.8e9 s) fail by far.
+STAMP_LAG = LOOP_QOS.depth
 
 
 def example(name: str) -> Path:
@@ -99,3 +119,24 @@ def test_replayed_points_give_a_fresh_detector_the_recorded_estimate(
     agreement = compare_estimates(estimate_summary(want), estimate_summary(got),
                                   names=("recorded", "replayed"))
     assert agreement.agree, agreement.differences
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_example_bag_holds_every_sample_and_command_from_step_0(name):
+    steps = loop_steps(example(name))
+    last = max(steps[SENSOR])
+    assert steps[SENSOR][0] == 0 and steps[COMMAND][0] == 0
+    assert sorted(set(steps[SENSOR])) == list(range(last + 1))
+    assert set(steps[COMMAND]) == set(steps[SENSOR])
+    assert len(steps[SENSOR]) == len(steps[COMMAND])
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_example_bag_passes_the_strict_message_order_check(name):
+    for path in mcap_files(example(name)):
+        assert order_problems(path)[:3] == []
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_example_bag_headers_are_on_the_sim_clock(name):
+    assert stamps_off_the_sim_clock(example(name), STAMP_LAG)[:3] == []
