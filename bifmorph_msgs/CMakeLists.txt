@@ -8,6 +8,7 @@ find_package(std_msgs REQUIRED)
 
 set(msg_files
   "msg/SensorSample.msg"
+  "msg/SensorTrace.msg"
   "msg/FeedbackGains.msg"
   "msg/ActuatorCommand.msg"
   "msg/PlantStatus.msg"

@@ -24,6 +24,8 @@ MSGS_DIR = Path(__file__).resolve().parents[1] / 'bifmorph_msgs'
 MESSAGE_FIELDS = {
     'SensorSample': ['header', 'step', 'sim_time', 'displacement', 'slope',
                      'sensor_location', 'control_period'],
+    'SensorTrace': ['header', 'first_step', 'first_time', 'control_period', 'sensor_location',
+                    'displacement', 'slope', 'force'],
     'FeedbackGains': ['header', 'sequence', 'a', 'b', 'beta', 'gamma', 'force_limit',
                       'enabled', 'kick_force', 'kick_samples', 'apply_from_step'],
     'ActuatorCommand': ['header', 'step', 'force', 'requested_force', 'saturated', 'a', 'b',

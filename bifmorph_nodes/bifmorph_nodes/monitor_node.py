@@ -24,14 +24,18 @@ a SensorSample channel becomes one entity per topic with a
 ``bifmorph_msgs.msg.SensorSample:message`` struct column, one row per
 message). That gives each topic's raw fields, not the views below.
 
-Cost: the two high-rate topics (samples and commands, ~1500-3000 per second
-each) are not executor callbacks. A second node, which no executor spins,
-holds their best-effort subscriptions. A wall-clock timer drains them every
-``flush_period``, as bytes unpacked by :mod:`.wire` (rclpy's conversion to a
-message object costs ~9 us each), and sends each batch as columns.
-Measured here: ~30 us per message taken this way (before the bytes), against
-~150 us per message through an executor callback. On shutdown the node logs
-its own cost per message.
+Cost: the signals come from the plant's batched trace (``plant/trace``,
+one ``SensorTrace`` per ``trace_batch`` samples, parameter ``signals:=trace``,
+the default): DDS delivering every sample and command to a third process
+cost the loop a quarter of its rate (issue 16), a message per 200 samples
+costs it next to nothing. ``signals:=raw`` takes ``sensor/sample`` and
+``actuator/command`` instead (a bag recorded without the trace, replayed):
+they are not executor callbacks then, a second node, which no executor
+spins, holds their best-effort subscriptions, and a wall-clock timer drains
+them every ``flush_period`` as bytes unpacked by :mod:`.wire`. Either way the
+time series keep every ``decimation``-th sample and go to the recording as
+columns every ``send_period`` wall seconds. On shutdown the node logs its
+own cost per high-rate sample.
 """
 from __future__ import annotations
 
@@ -54,10 +58,17 @@ from bifmorph_msgs.msg import (
     PlantStatus,
     SchedulerStatus,
     SensorSample,
+    SensorTrace,
 )
 
 from . import topics
-from .core.validation import ParameterError, require_int, require_positive, require_sorted_finite
+from .core.validation import (
+    ParameterError,
+    require_choice,
+    require_int,
+    require_positive,
+    require_sorted_finite,
+)
 from .node_main import run_node
 from .panel_parameters import PANEL_ROWS, panel_parameter_specs, panel_parameters
 from .parameters import ParameterSpec, ParameterTable
@@ -84,6 +95,8 @@ TAP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.BEST_EFFORT)
 #: Wall seconds between looks at the background boundary computation.
 JOB_POLL_PERIOD = 0.5
+#: Where the signals come from: the plant's batched trace, or every sample and command.
+SIGNAL_SOURCES = ("trace", "raw")
 
 
 PARAMETERS = (
@@ -101,13 +114,20 @@ PARAMETERS = (
                   "(empty: random)", read_only=True),
     ParameterSpec("niceness", 19, "nice value of every monitor thread (0: normal priority; "
                   "19: the closed loop always runs first)", low=0, high=19, read_only=True),
-    ParameterSpec("flush_period", 0.1, "wall s between batches of samples/commands",
-                  low=0.01, high=2.0, read_only=True),
+    ParameterSpec("signals", "trace", "signal source: trace (plant/trace batches) or raw "
+                  "(every sensor/sample and actuator/command, e.g. an old bag replayed)",
+                  constraints="one of trace, raw", read_only=True),
+    ParameterSpec("flush_period", 0.1, "signals raw: wall s between drains of the samples/"
+                  "commands", low=0.01, high=2.0, read_only=True),
+    ParameterSpec("send_period", 2.0, "wall s between sends of the buffered time series "
+                  "(one chunk per series each: fewer chunks, a faster-loading recording)",
+                  low=0.05, high=60.0, read_only=True),
     ParameterSpec("portrait_period", 0.5, "wall s between redraws of the limit cycle",
                   low=0.05, high=10.0, read_only=True),
     ParameterSpec("portrait_samples", 800, "samples in the limit cycle (800: two flutter "
                   "periods at h = 0.0005)", low=10, high=100000, read_only=True),
-    ParameterSpec("decimation", 1, "keep every n-th sample/command in the time series",
+    ParameterSpec("decimation", 10, "keep every n-th sample/command in the time series "
+                  "(10: 200 points per tau, 40 per flutter period, at h = 0.0005)",
                   low=1, high=1000, read_only=True),
     ParameterSpec("silence_report", 10.0, "wall s after start at which topics that never "
                   "published are reported", low=0.1, read_only=True),
@@ -127,8 +147,6 @@ PARAMETERS = (
                   "drawn times this", low=0.0, read_only=True),
     ParameterSpec("amplitude_display_scale", DisplayScales.amplitude, "amplitude vs b: "
                   "amplitude drawn times this", low=0.0, read_only=True),
-    ParameterSpec("level_display_scale", DisplayScales.level, "damage view: loss 1 - S_r "
-                  "drawn times this", low=0.0, read_only=True),
 )
 
 
@@ -139,7 +157,9 @@ class MonitorConfig:
     sink: SinkConfig
     recording_id: str
     niceness: int
+    signals: str
     flush_period: float
+    send_period: float
     portrait_period: float
     portrait_samples: int
     decimation: int
@@ -164,7 +184,9 @@ def build_config(values: dict) -> MonitorConfig:
                         grpc_port=values["grpc_port"], web_port=values["web_port"]),
         recording_id=values["recording_id"],
         niceness=require_int("niceness", values["niceness"], minimum=0, maximum=19),
+        signals=require_choice("signals", values["signals"], SIGNAL_SOURCES),
         flush_period=require_positive("flush_period", values["flush_period"]),
+        send_period=require_positive("send_period", values["send_period"]),
         portrait_period=require_positive("portrait_period", values["portrait_period"]),
         portrait_samples=require_int("portrait_samples", values["portrait_samples"],
                                      minimum=10),
@@ -177,8 +199,7 @@ def build_config(values: dict) -> MonitorConfig:
         scales=DisplayScales(b=values["b_display_scale"],
                              velocity=values["velocity_display_scale"],
                              deflection=values["deflection_display_scale"],
-                             amplitude=values["amplitude_display_scale"],
-                             level=values["level_display_scale"]))
+                             amplitude=values["amplitude_display_scale"]))
 
 
 # -- messages -> records (pure) -------------------------------------------------------------
@@ -299,17 +320,28 @@ class MonitorNode(Node):
                 (DamageEstimate, topics.ESTIMATE, self._on_estimate, topics.MONITOR_QOS)):
             self.create_subscription(msg_class, topic, self._guarded(topic, handler), qos)
 
-        # The high-rate topics on a node no executor spins: drained by a timer.
-        self._taps = rclpy.create_node(f"{self.get_name()}_taps", context=self.context,
-                                       use_global_arguments=False,
-                                       start_parameter_services=False, enable_rosout=False)
+        self._taps = None
         self._tap_handlers = []
-        for msg_class, topic, handler in ((SensorSample, topics.SENSOR, self._on_sample),
-                                          (ActuatorCommand, topics.COMMAND, self._on_command)):
-            subscription = self._taps.create_subscription(  # taken as bytes: wire.py
-                msg_class, self.resolve_topic_name(topic), lambda msg: None, TAP_QOS, raw=True)
-            self._tap_handlers.append((subscription, topic, handler))
-        self.create_timer(cfg.flush_period, self._guarded("monitor", self._drain, count=False))
+        if cfg.signals == "trace":
+            self.create_subscription(SensorTrace, topics.TRACE,
+                                     self._guarded(topics.TRACE, self._on_trace),
+                                     topics.MONITOR_QOS)
+        else:  # the high-rate topics on a node no executor spins: drained by a timer
+            self._taps = rclpy.create_node(f"{self.get_name()}_taps", context=self.context,
+                                           use_global_arguments=False,
+                                           start_parameter_services=False,
+                                           enable_rosout=False)
+            for msg_class, topic, handler in (
+                    (SensorSample, topics.SENSOR, self._on_sample),
+                    (ActuatorCommand, topics.COMMAND, self._on_command)):
+                subscription = self._taps.create_subscription(  # taken as bytes: wire.py
+                    msg_class, self.resolve_topic_name(topic), lambda msg: None, TAP_QOS,
+                    raw=True)
+                self._tap_handlers.append((subscription, topic, handler))
+            self.create_timer(cfg.flush_period,
+                              self._guarded("monitor", self._drain, count=False))
+        self.create_timer(cfg.send_period,
+                          self._guarded("monitor", self.views.flush_signals, count=False))
         self.create_timer(cfg.portrait_period,
                           self._guarded("monitor", self.views.log_portrait, count=False))
 
@@ -379,7 +411,6 @@ class MonitorNode(Node):
                         handler(taken[0])
                     except Exception as error:  # noqa: BLE001 - as in _guarded
                         self._problem_or_interrupt(topic, error)
-        self.views.flush_signals()
         self._drain_seconds += time.perf_counter() - started
         self._drained += count
         if count and self._cpu_start is None:
@@ -387,7 +418,9 @@ class MonitorNode(Node):
 
     def _report_silence(self) -> None:
         self._silence_timer.cancel()
-        for topic in (topics.SENSOR, topics.COMMAND, topics.GAINS, topics.SCHEDULER_STATUS,
+        signals = ((topics.TRACE,) if self._config.signals == "trace"
+                   else (topics.SENSOR, topics.COMMAND))
+        for topic in (*signals, topics.GAINS, topics.SCHEDULER_STATUS,
                       topics.PLANT_STATUS, topics.SHAPE, topics.BOUNDARY, topics.ESTIMATE):
             if not self._received.get(topic):
                 self.problems.note(topic, "no message yet",
@@ -406,6 +439,15 @@ class MonitorNode(Node):
                 self.views.damaged_fit(request.sim_time, result, request.label)
 
     # - messages -
+    def _on_trace(self, msg: SensorTrace) -> None:
+        started = time.perf_counter()
+        self.views.trace(msg.first_step, msg.first_time, msg.control_period, msg.displacement,
+                         msg.slope, msg.force)
+        self._drain_seconds += time.perf_counter() - started
+        self._drained += len(msg.displacement)
+        if self._cpu_start is None:
+            self._cpu_start = time.process_time()
+
     def _on_sample(self, data: bytes) -> None:
         _, sample = SAMPLE.decode(data)
         self.views.sensor_sample(sample.step, sample.sim_time, sample.displacement, sample.slope,
@@ -463,9 +505,10 @@ class MonitorNode(Node):
             cpu = ((time.process_time() - self._cpu_start) / self._drained * 1e6
                    if self._drained and self._cpu_start is not None else math.nan)
             summary = (f"monitor: {self.views.sensor.sent} samples and "
-                       f"{self.views.command.sent} commands logged; per high-rate message "
-                       f"{drain:.1f} us in the drain, {cpu:.1f} us of process CPU (all "
-                       f"threads); {self.problems.summary()}")
+                       f"{self.views.command.sent} commands logged (signals "
+                       f"{self._config.signals}, decimation {self._config.decimation}); per "
+                       f"high-rate sample {drain:.1f} us handling, {cpu:.1f} us of process "
+                       f"CPU (all threads); {self.problems.summary()}")
             if self.context.ok():
                 self.get_logger().info(summary)
             else:  # after Ctrl-C rclpy's context is gone, and with it the rosout publisher
@@ -476,7 +519,8 @@ class MonitorNode(Node):
                 print(f"[monitor] Rerun sink: {failure}", flush=True)
         finally:
             self._jobs.close()
-            self._taps.destroy_node()
+            if self._taps is not None:
+                self._taps.destroy_node()
             super().destroy_node()
 
 

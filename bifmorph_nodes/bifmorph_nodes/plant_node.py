@@ -36,7 +36,13 @@ from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from bifmorph_msgs.msg import ActuatorCommand, DeflectionShape, PlantStatus, SensorSample
+from bifmorph_msgs.msg import (
+    ActuatorCommand,
+    DeflectionShape,
+    PlantStatus,
+    SensorSample,
+    SensorTrace,
+)
 from bifmorph_msgs.srv import SetDamageScenario
 
 from . import topics
@@ -47,6 +53,7 @@ from .core.validation import ParameterError, require_choice, require_range
 from .node_main import run_node
 from .panel_parameters import panel_parameter_specs, panel_parameters
 from .parameters import ParameterSpec, ParameterTable
+from .trace import TraceBuffer
 from .wire import COMMAND, SAMPLE
 
 #: Default control period h: the sampled boundary lies 0.37 % from the
@@ -94,6 +101,9 @@ PARAMETERS = (
     ParameterSpec("shape_period", 0.02, "tau between deflection-shape messages", low=0.0),
     ParameterSpec("status_period", 0.05, "tau between status messages", low=0.0),
     ParameterSpec("clock_decimation", 10, "publish /clock every N samples", low=1, high=10000),
+    ParameterSpec("trace_batch", 200, "answered samples per plant/trace message for the "
+                  "monitor (200: 0.1 tau at h = 0.0005); 0: no trace", low=0, high=100000,
+                  read_only=True),
 )
 
 
@@ -165,6 +175,11 @@ class PlantNode(Node):
         self._shape_pub = self.create_publisher(DeflectionShape, topics.SHAPE, topics.MONITOR_QOS)
         self._status_pub = self.create_publisher(PlantStatus, topics.PLANT_STATUS,
                                                  topics.LATCHED_QOS)
+        # the monitor's batched trace (trace.py): one message per trace_batch answered samples
+        self._trace = TraceBuffer(cfg["trace_batch"], cfg["control_period"]) \
+            if cfg["trace_batch"] else None
+        self._trace_pub = self.create_publisher(SensorTrace, topics.TRACE, topics.MONITOR_QOS)
+        self._reading: tuple[int, float, float, float] | None = None  # last sample: k, t, y
         # the loop's two topics go serialized: rclpy's message conversion costs more than
         # the step (wire.py)
         self.create_subscription(ActuatorCommand, topics.COMMAND, self._on_command,
@@ -269,6 +284,9 @@ class PlantNode(Node):
         self._advance(force)
 
     def _advance(self, force: float) -> None:
+        traced = None
+        if self._trace is not None and self._reading is not None:
+            traced = self._trace.add(*self._reading, force)
         try:
             self._plant.advance(force)
         except FloatingPointError as error:
@@ -279,6 +297,10 @@ class PlantNode(Node):
             self._trip(f"|w| = {self._plant.max_abs_displacement:.3g} exceeded the hard limit "
                        f"{self._cfg['hard_displacement_limit']:g}")
         self._publish_sample()
+        if traced is not None:  # after the sample: the controller waits for that one
+            set_sim_time(traced.header.stamp, traced.first_time)
+            traced.sensor_location = self._panel.params.sensor_location
+            self._trace_pub.publish(traced)
 
     def _publish_sample(self) -> None:
         # the loop's critical path: the controller waits for this message, so the
@@ -286,6 +308,7 @@ class PlantNode(Node):
         plant = self._plant
         k, t = plant.step, plant.time
         y1, y2 = plant.read()
+        self._reading = (k, t, y1, y2)
         self._sample = SAMPLE.encode(SAMPLE.header(*sim_time_parts(t)), k, t, y1, y2,
                                      self._panel.params.sensor_location, plant.period)
         self._sample_pub.publish(self._sample)

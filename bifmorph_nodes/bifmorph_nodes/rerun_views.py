@@ -11,16 +11,20 @@ the sensor (Figs. 11, 16); the limit-cycle amplitude along the boundary
 (Fig. 15); the deflection shape; the damage estimate along the panel; time
 series of w, w', force, gains, growth rate and frequencies; the events.
 
-High-rate signals (sensor samples and actuator commands, 1500-3000 per
-second) are buffered by :class:`ColumnBatch` and sent as columns with
-``send_columns``, one chunk per entity per flush; everything else is logged
-per message. Malformed input (NaN, empty or mismatched arrays) is drawn as far
+High-rate signals (the plant's trace, or sensor samples and actuator
+commands, 2000-5000 per second) are decimated for display, buffered by
+:class:`ColumnBatch` and sent as columns with ``send_columns``, one chunk
+per entity per flush; everything else is logged per message and batched
+into chunks by the recording (:data:`FLUSH_TICKS`), so a demo-length
+recording holds a few hundred chunks and opens in a browser in seconds.
+Malformed input (NaN, empty or mismatched arrays) is drawn as far
 as it makes sense, counted by :class:`ProblemLog` and reported once.
 
-Rerun's 2D views draw y downwards and keep a 1:1 aspect ratio, so each plot
-lives under an entity carrying a static ``Transform3D`` that flips y and
-stretches it by a display scale (:class:`DisplayScales`); hovering still shows
-the logged values.
+Rerun's 2D views draw y downwards, keep a 1:1 aspect ratio and have no
+axes, so each plot lives under an entity carrying a static ``Transform3D``
+that flips y and stretches it by a display scale (:class:`DisplayScales`),
+with axes drawn under it (:mod:`.rerun_axes`); hovering still shows the
+logged values. The damage estimate along x is a bar chart (its own axes).
 """
 from __future__ import annotations
 
@@ -39,6 +43,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from .core.validation import ParameterError, require_choice, require_positive
+from .rerun_axes import PlotAxes
 
 #: Application id of every bifmorph recording (processes that share it and a
 #: ``recording_id`` merge into one recording).
@@ -67,9 +72,9 @@ PHASE_PORTRAIT = "phase_portrait"  # children: one per scenario (Figs. 11, 16)
 PANEL = "panel"
 DEFLECTION = "panel/deflection"
 DAMAGE = "damage"
-DAMAGE_LEVELS = "damage/levels"
-DAMAGE_ERRORS = "damage/level_std"
-DAMAGE_BEST = "damage/best"
+DAMAGE_LEVELS = "damage/levels"  # bar chart: identifiable locations
+DAMAGE_UNIDENTIFIABLE = "damage/unidentifiable"  # bar chart: the others
+DAMAGE_BEST = "damage/best"  # bar chart: one bar at the best estimate
 EVENTS = "events"
 SCHEDULER_EVENTS = "events/scheduler"
 PLANT_EVENTS = "events/plant"
@@ -78,6 +83,10 @@ BOUNDARY_EVENTS = "events/boundary"
 DETECTOR_EVENTS = "events/detector"
 MONITOR_EVENTS = "events/monitor"
 
+#: Damage bars: the fraction of the spacing of the locations a bar fills, and
+#: the width of a lone bar (one section at m = 80 is 0.0125 wide).
+BAR_FILL = 0.8
+DEFAULT_BAR_WIDTH = 0.0125
 #: Modal frequencies of the scheduler status plotted (the two that coalesce at flutter).
 MAX_FREQUENCIES = 3
 #: Stamps at or above this many seconds are wall-clock (Unix epoch; 1e8 s is
@@ -93,6 +102,12 @@ PALETTE = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 1
            (140, 86, 75), (227, 119, 194), (188, 189, 34), (23, 190, 207))
 
 SINKS = ("spawn", "connect", "serve", "save")
+#: Wall seconds the recording collects logged rows before cutting them into
+#: chunks (Rerun's default 0.2 s made 3,310 chunks of a 56 s demo, which took
+#: > 150 s to stream into a browser): a file needs no latency; a live viewer 1 s.
+FLUSH_TICKS = {"save": 10.0, "spawn": 1.0, "connect": 1.0, "serve": 1.0}
+#: Bytes at which the recording cuts a chunk before its tick (Rerun's default: 2 MiB).
+FLUSH_BYTES = 8 * 1024 * 1024
 
 
 def scenario_color(scenario: str) -> tuple[int, int, int]:
@@ -136,19 +151,15 @@ class DisplayScales:
         subcritical jump amplitude ~0.12 of NOTES.md spans about half the length).
     amplitude : float
         Amplitude along the boundary (Fig. 15): amplitude is drawn times this against b.
-    level : float
-        Damage estimate: the loss 1 - S_r is drawn times this against x in
-        [0, 1] (4: the paper's 10-20 % losses span 0.4-0.8).
     """
 
     b: float = 10.0
     velocity: float = 1.0 / FLUTTER_FREQUENCY
     deflection: float = 4.0
     amplitude: float = 100.0
-    level: float = 4.0
 
     def __post_init__(self):
-        for name in ("b", "velocity", "deflection", "amplitude", "level"):
+        for name in ("b", "velocity", "deflection", "amplitude"):
             require_positive(f"{name} display scale", getattr(self, name))
 
 
@@ -196,30 +207,36 @@ def blueprint() -> rrb.Blueprint:
         return rrb.Spatial2DView(name=name, origin="/", contents=f"/{root}/**")
 
     def series(name: str, *paths: str) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(name=name, origin="/", contents=[f"/{p}" for p in paths])
+        # the legend covered the curves: the name says which colour is which
+        return rrb.TimeSeriesView(name=name, origin="/", contents=[f"/{p}" for p in paths],
+                                  plot_legend=rrb.PlotLegend(visible=False))
 
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                series("w, w' at the sensor", DISPLACEMENT, SLOPE),
-                series("force", FORCE),
-                rrb.Tabs(series("gain a, prediction, bracket", GAIN_A, PREDICTED_A,
-                                BRACKET_LOWER, BRACKET_UPPER),
-                         series("gain b", GAIN_B)),
-                rrb.Tabs(series("growth rate", GROWTH_RATE),
-                         series("modal frequencies", f"{FREQUENCY}/**")),
+                series("w (blue), w' (orange) at the sensor vs tau", DISPLACEMENT, SLOPE),
+                series("force f vs tau", FORCE),
+                rrb.Tabs(series("gain a (blue), predicted (green), bracket stable (grey) / "
+                                "unstable (red)", GAIN_A, PREDICTED_A, BRACKET_LOWER,
+                                BRACKET_UPPER),
+                         series("gain b vs tau", GAIN_B)),
+                rrb.Tabs(series("growth rate sigma (1/tau)", GROWTH_RATE),
+                         series("modal frequencies (rad/tau): 1 blue, 2 orange, 3 green",
+                                f"{FREQUENCY}/**")),
             ),
             rrb.Vertical(
-                plot("(a, b) plane: Hopf boundary", AB_PLANE),
+                plot("(a, b) plane: Hopf boundary (predicted green, fit red)", AB_PLANE),
                 rrb.Horizontal(
-                    plot("limit cycle: w vs dw/dtau", PHASE_PORTRAIT),
+                    plot("limit cycle: dw/dtau vs w", PHASE_PORTRAIT),
                     plot("amplitude along the boundary vs b", AMPLITUDE),
                 ),
                 row_shares=[3, 2],
             ),
             rrb.Vertical(
                 plot("panel deflection w(x)", PANEL),
-                plot("damage estimate 1 - S_r along x", DAMAGE),
+                rrb.BarChartView(name="damage estimate 1 - S_r along x (blue: identifiable, "
+                                 "red: best)", origin=f"/{DAMAGE}",
+                                 plot_legend=rrb.PlotLegend(visible=False)),
                 rrb.TextLogView(name="events", origin=f"/{EVENTS}"),
             ),
             column_shares=[2, 3, 2],
@@ -244,7 +261,10 @@ def open_recording(sink: SinkConfig, *, recording_id: str = "",
     (RecordingStream, str)
         The stream and a one-line description of where the data goes.
     """
-    recording = rr.RecordingStream(application_id, recording_id=recording_id or None)
+    batching = rr.ChunkBatcherConfig(flush_tick=FLUSH_TICKS[sink.kind],
+                                     flush_num_bytes=FLUSH_BYTES)
+    recording = rr.RecordingStream(application_id, recording_id=recording_id or None,
+                                   batcher_config=batching)
     layout = blueprint()
     if sink.kind == "save":
         Path(sink.path).parent.mkdir(parents=True, exist_ok=True)
@@ -283,23 +303,27 @@ def close_recording(recording: rr.RecordingStream, *, timeout: float = 2.0) -> s
 
 def log_styles(recording: rr.RecordingStream, scales: DisplayScales) -> None:
     """Static series names/styles and the y-flipping plot transforms."""
-    series = {
-        DISPLACEMENT: "w(x_s)", SLOPE: "w'(x_s)", FORCE: "force f",
-        GAIN_A: "a", GAIN_B: "b", PREDICTED_A: "predicted a (flutter margin)",
-        BRACKET_LOWER: "bracket: stable a", BRACKET_UPPER: "bracket: unstable a",
-        GROWTH_RATE: "growth rate sigma (1/tau)",
+    blue, orange, green, red = PALETTE[0], PALETTE[1], PALETTE[2], PALETTE[3]
+    series = {  # the colours the view names quote
+        DISPLACEMENT: ("w(x_s)", blue), SLOPE: ("w'(x_s)", orange), FORCE: ("force f", blue),
+        GAIN_A: ("a", blue), GAIN_B: ("b", blue),
+        PREDICTED_A: ("predicted a (flutter margin)", green),
+        BRACKET_LOWER: ("bracket: stable a", UNIDENTIFIABLE_COLOR),
+        BRACKET_UPPER: ("bracket: unstable a", red),
+        GROWTH_RATE: ("growth rate sigma (1/tau)", blue),
     }
     stepwise = {GAIN_A, GAIN_B, PREDICTED_A, BRACKET_LOWER, BRACKET_UPPER}
-    for path, name in series.items():
+    for path, (name, color) in series.items():
         mode = (rr.components.InterpolationMode.StepAfter if path in stepwise
                 else rr.components.InterpolationMode.Linear)
-        recording.log(path, rr.SeriesLines(names=name, interpolation_mode=mode), static=True)
+        recording.log(path, rr.SeriesLines(names=name, colors=[color], interpolation_mode=mode),
+                      static=True)
     for index in range(MAX_FREQUENCIES):
         recording.log(f"{FREQUENCY}/{index}",
-                      rr.SeriesLines(names=f"frequency {index + 1} (rad/tau)"), static=True)
+                      rr.SeriesLines(names=f"frequency {index + 1} (rad/tau)",
+                                     colors=[PALETTE[index]]), static=True)
     for root, stretch in ((AB_PLANE, scales.b), (PHASE_PORTRAIT, scales.velocity),
-                          (AMPLITUDE, scales.amplitude), (PANEL, scales.deflection),
-                          (DAMAGE, scales.level)):
+                          (AMPLITUDE, scales.amplitude), (PANEL, scales.deflection)):
         recording.log(root, rr.Transform3D(scale=[1.0, -stretch, 1.0]), static=True)
 
 
@@ -417,6 +441,12 @@ class ColumnBatch:
         for column, value in zip(self._values, values, strict=True):
             column.append(value)
 
+    def extend(self, times: np.ndarray, *columns: np.ndarray) -> None:
+        """Append many rows at once (one array per entity)."""
+        self._times.extend(times.tolist())
+        for column, values in zip(self._values, columns, strict=True):
+            column.extend(values.tolist())
+
     def __len__(self) -> int:
         return len(self._times)
 
@@ -435,29 +465,53 @@ class ColumnBatch:
         return count
 
 
-class PhasePortrait:
-    """The last ``samples`` points (w, dw/dtau) at the sensor, dw/dtau by backward difference.
+#: Half-span of the portrait's central difference, in tau: a one-sample
+#: difference amplified sensor noise by sqrt(2)/h (2800x at h = 0.0005) and
+#: drew the limit cycle as a smeared band. Over +-0.004 tau the noise is 16x
+#: smaller at h = 0.0005 and a cycle at the flutter frequency loses
+#: 1 - sinc(31.7 * 0.004) = 0.27 % of its dw/dtau amplitude.
+DIFFERENCE_HALF_SPAN = 0.004
 
-    Consecutive samples only (a gap in steps restarts the difference), so a
-    lost message never produces a spike.
+
+class PhasePortrait:
+    """The last ``samples`` samples at the sensor, drawn as (w, dw/dtau).
+
+    dw/dtau is the central difference over +-``DIFFERENCE_HALF_SPAN`` tau,
+    taken over runs of consecutive steps only (a gap never makes a spike).
     """
 
     def __init__(self, samples: int):
-        self.points: deque[tuple[float, float]] = deque(maxlen=samples)
-        self._last: tuple[int, float, float] | None = None
+        self.samples: deque[tuple[int, float, float]] = deque(maxlen=samples)
 
     def append(self, step: int, t: float, w: float) -> None:
-        last = self._last
-        self._last = (step, t, w)
-        if last is None or step != last[0] + 1 or not t > last[1]:
-            return
-        velocity = (w - last[2]) / (t - last[1])
-        if _finite(velocity) and _finite(w):
-            self.points.append((w, velocity))
+        if _finite(w) and _finite(t):
+            self.samples.append((step, t, w))
+
+    def extend(self, steps: np.ndarray, times: np.ndarray, w: np.ndarray) -> None:
+        good = np.isfinite(w) & np.isfinite(times)
+        self.samples.extend(zip(steps[good].tolist(), times[good].tolist(),
+                                w[good].tolist(), strict=True))
+
+    def points(self) -> np.ndarray:
+        """``[(w, dw/dtau), ...]`` of the window (fewer rows than samples: the ends)."""
+        if len(self.samples) < 3:
+            return np.empty((0, 2))
+        steps, times, w = (np.asarray(c) for c in zip(*self.samples, strict=True))
+        period = np.median(np.diff(times)) if len(times) > 1 else 0.0
+        if not period > 0.0:
+            return np.empty((0, 2))
+        half = max(1, round(DIFFERENCE_HALF_SPAN / period))
+        pieces = []
+        for run in np.split(np.arange(len(steps)), np.flatnonzero(np.diff(steps) != 1) + 1):
+            if len(run) > 2 * half:
+                centre = run[half:-half]
+                velocity = (w[centre + half] - w[centre - half]) / (
+                    times[centre + half] - times[centre - half])
+                pieces.append(np.column_stack((w[centre], velocity)))
+        return np.concatenate(pieces) if pieces else np.empty((0, 2))
 
     def clear(self) -> None:
-        self.points.clear()
-        self._last = None
+        self.samples.clear()
 
 
 # -- records the node builds from messages ----------------------------------------------------
@@ -544,12 +598,6 @@ def _fmt(value: float, spec: str = ".5g") -> str:
     return format(value, spec) if _finite(value) else "nan"
 
 
-def error_bars_x(x: Sequence[float], y: Sequence[float], half: Sequence[float]) -> list:
-    """Horizontal error bars [(x - h, y), (x + h, y)] (finite entries only)."""
-    return [[(xi - hi, yi), (xi + hi, yi)] for xi, yi, hi in zip(x, y, half, strict=True)
-            if _finite(xi) and _finite(yi) and _finite(hi)]
-
-
 class MonitorViews:
     """All views of one recording, fed with plain values; the monitor node's back end.
 
@@ -561,7 +609,8 @@ class MonitorViews:
     portrait_samples : int
         Samples in the phase portrait (800 = two flutter periods at h = 0.0005).
     decimation : int
-        Keep every n-th sensor sample and command in the time series (>= 1).
+        Keep every n-th sensor sample and command in the time series (>= 1;
+        the limit cycle takes every sample).
     """
 
     def __init__(self, recording: rr.RecordingStream, *, scales: DisplayScales = DisplayScales(),
@@ -580,11 +629,21 @@ class MonitorViews:
         self._last_scheduler: tuple | None = None
         self._last_plant: tuple | None = None
         self._last_gains: tuple | None = None
+        self.axes = {AB_PLANE: PlotAxes(AB_PLANE, "a", "b"),
+                     PHASE_PORTRAIT: PlotAxes(PHASE_PORTRAIT, "w", "dw/dtau"),
+                     AMPLITUDE: PlotAxes(AMPLITUDE, "b", "amplitude"),
+                     PANEL: PlotAxes(PANEL, "x", "w")}
+        self.axes[PANEL].include([(0.0, 0.0), (1.0, 0.0)])  # the panel spans x in [0, 1]
         log_styles(recording, scales)
 
     # - helpers -
     def _at(self, t: float) -> None:
         self.recording.set_time(TIMELINE, duration=t)
+
+    def _cover(self, root: str, points) -> None:
+        """Grow the axes of plot ``root`` over ``points`` (redrawn when the ticks change)."""
+        self.axes[root].include(points)
+        self.axes[root].draw(self.recording)
 
     def event(self, path: str, text: str, level: str = rr.TextLogLevel.INFO, *,
               t: float | None = None) -> None:
@@ -613,18 +672,45 @@ class MonitorViews:
         if self._command_count % self.decimation == 0:
             self.command.append(self.clock.at_step(step, stamp), force)
 
+    def trace(self, first_step: int, first_time: float, period: float,
+              displacement: Sequence[float], slope: Sequence[float],
+              force: Sequence[float]) -> None:
+        """A SensorTrace: consecutive samples with their forces, buffered like single ones."""
+        n = common_length("plant/trace", self.problems, displacement=displacement, slope=slope,
+                          force=force)
+        w, dw, f = (np.asarray(values[:n], dtype=float)
+                    for values in (displacement, slope, force))
+        if not (np.isfinite(w).all() and np.isfinite(dw).all() and np.isfinite(f).all()):
+            self.problems.note("plant/trace", "non-finite values",
+                               f"in the {n} samples from step {first_step}")
+        if n == 0 or not (_finite(period) and period > 0.0):
+            self.problems.note("plant/trace", "empty trace or no control period",
+                               f"{n} samples, period {period}")
+            return
+        steps = first_step + np.arange(n)
+        times = self.clock.observe_sample(first_step, first_time, period) + np.arange(n) * period
+        self.clock.observe_sample(int(steps[-1]), float(times[-1]), period)
+        self.portrait.extend(steps, times, w)
+        # the same rows single samples would keep: every decimation-th one counted
+        keep = (self._sample_count + 1 + np.arange(n)) % self.decimation == 0
+        self._sample_count += n
+        self._command_count += n
+        self.sensor.extend(times[keep], w[keep], dw[keep])
+        self.command.extend(times[keep], f[keep])
+
     def flush_signals(self) -> int:
         """Send the buffered samples and commands; returns the number of rows sent."""
         return self.sensor.flush(self.recording) + self.command.flush(self.recording)
 
     def log_portrait(self) -> None:
         """Draw the recent limit cycle (called at a low wall rate: it is the whole window)."""
-        if len(self.portrait.points) < 2:
+        points = self.portrait.points()
+        if len(points) < 2:
             return
         self._at(self.clock.latest)
+        self._cover(PHASE_PORTRAIT, points)
         self.recording.log(f"{PHASE_PORTRAIT}/{scenario_part(self.scenario)}",
-                           rr.LineStrips2D([np.asarray(self.portrait.points)],
-                                           colors=[scenario_color(self.scenario)],
+                           rr.LineStrips2D([points], colors=[scenario_color(self.scenario)],
                                            labels=[self.scenario or "unnamed"]))
 
     # - low rate -
@@ -702,6 +788,8 @@ class MonitorViews:
                   for piece in np.split(points, np.flatnonzero(~good)))
         strips = [piece for piece in pieces if len(piece) >= 2]
         self._at(t)
+        for strip in strips:
+            self._cover(PANEL, strip)
         self.recording.log(DEFLECTION, rr.LineStrips2D(strips, colors=[scenario_color(
             self.scenario)]))
 
@@ -717,6 +805,8 @@ class MonitorViews:
         color = scenario_color(point.scenario)
         label = point.scenario or "unnamed"
         self._at(t)
+        self._cover(AB_PLANE, [(p.a, p.b) for p in points] + [
+            (a, p.b) for p in points for a in (p.a_lower, p.a_upper)])
         self.recording.log(f"{MEASURED_POINTS}/{part}", rr.Points2D(
             [(p.a, p.b) for p in points], colors=[color], radii=[-4.0], labels=[label]))
         bars = [[(p.a_lower, p.b), (p.a_upper, p.b)] for p in points
@@ -726,6 +816,7 @@ class MonitorViews:
                                rr.LineStrips2D(bars, colors=[color], radii=[-1.5]))
         amplitudes = sorted((p.b, p.amplitude) for p in points if _finite(p.amplitude))
         if amplitudes:
+            self._cover(AMPLITUDE, amplitudes)
             self.recording.log(f"{AMPLITUDE}/{part}", rr.Points2D(
                 amplitudes, colors=[color], radii=[-4.0], labels=[label]))
         self.event(BOUNDARY_EVENTS,
@@ -736,51 +827,50 @@ class MonitorViews:
                    f"{', subcritical' if point.subcritical else ''}", t=t)
 
     def damage_estimate(self, t: float, estimate: DamageSnapshot) -> None:
-        """Levels with error bars along x (identifiable: blue, not: grey), best estimate."""
+        """Levels as bars along x (identifiable: blue, not: grey), the best one red.
+
+        A bar chart, because Rerun's plot views have axes and ticks and its 2D
+        views do not; the standard deviations are in the detector's event line.
+        """
         n = common_length("detector/estimate", self.problems, locations=estimate.locations,
                           levels=estimate.levels)
-        std = list(estimate.level_std[:n])
         identifiable = list(estimate.identifiable[:n])
-        if len(std) < n or len(identifiable) < n:
-            self.problems.note("detector/estimate", "short level_std or identifiable",
-                               f"{len(estimate.level_std)}, {len(estimate.identifiable)} for "
-                               f"{n} locations")
-            std += [math.nan] * (n - len(std))
+        if len(identifiable) < n:
+            self.problems.note("detector/estimate", "short identifiable",
+                               f"{len(estimate.identifiable)} for {n} locations")
             identifiable += [False] * (n - len(identifiable))
-        rows = [(x, level, s, flag) for x, level, s, flag in
-                zip(estimate.locations[:n], estimate.levels[:n], std, identifiable, strict=True)
-                if _finite(x) and _finite(level)]
+        rows = sorted((x, level, flag) for x, level, flag in
+                      zip(estimate.locations[:n], estimate.levels[:n], identifiable, strict=True)
+                      if _finite(x) and _finite(level))
         if len(rows) < n:
             self.problems.note("detector/estimate", "non-finite location or level")
         self._at(t)
+        x = np.array([row[0] for row in rows])
+        spacing = np.diff(x)
+        width = (BAR_FILL * spacing[spacing > 0].min() if (spacing > 0).any()
+                 else DEFAULT_BAR_WIDTH)
         if rows:
-            colors = [IDENTIFIABLE_COLOR if flag else UNIDENTIFIABLE_COLOR
-                      for *_, flag in rows]
-            self.recording.log(DAMAGE_LEVELS, rr.Points2D(
-                [(x, level) for x, level, *_ in rows], colors=colors, radii=[-3.0]))
-            bars = [[(x, level - s), (x, level + s)] for x, level, s, flag in rows
-                    if _finite(s)]
-            self.recording.log(DAMAGE_ERRORS, rr.LineStrips2D(
-                bars, colors=[IDENTIFIABLE_COLOR if flag else UNIDENTIFIABLE_COLOR
-                              for _, _, s, flag in rows if _finite(s)], radii=[-1.0]))
+            for path, color, wanted in ((DAMAGE_LEVELS, IDENTIFIABLE_COLOR, True),
+                                        (DAMAGE_UNIDENTIFIABLE, UNIDENTIFIABLE_COLOR, False)):
+                # both charts share the abscissa: a bar of the other kind is drawn as zero
+                self.recording.log(path, rr.BarChart(
+                    [level if flag == wanted else 0.0 for _, level, flag in rows],
+                    abscissa=x, widths=np.full(len(rows), width), color=color))
         elif n == 0 and not estimate.summary:
             self.problems.note("detector/estimate", "no locations")
         if _finite(estimate.best_location) and _finite(estimate.best_level):
-            bx, by = estimate.best_location, estimate.best_level
-            crosses = error_bars_x([bx], [by], [estimate.best_location_std])
-            if _finite(estimate.best_level_std):
-                crosses.append([(bx, by - estimate.best_level_std),
-                                (bx, by + estimate.best_level_std)])
-            self.recording.log(DAMAGE_BEST, rr.Points2D(
-                [(bx, by)], colors=[DAMAGED_COLOR], radii=[-6.0],
-                labels=[f"best {_fmt(bx, '.3g')}, {_fmt(by, '.3g')}"]),
-                rr.LineStrips2D(crosses, colors=[DAMAGED_COLOR], radii=[-1.5]))
+            self.recording.log(DAMAGE_BEST, rr.BarChart(
+                [estimate.best_level], abscissa=[estimate.best_location],
+                widths=[0.5 * width], color=DAMAGED_COLOR))
         level = rr.TextLogLevel.WARN if estimate.damage_detected else rr.TextLogLevel.INFO
         self.event(DETECTOR_EVENTS,
                    f"{estimate.method} estimate ({estimate.scenario or 'unnamed'}, "
                    f"{estimate.points_used} points"
                    f"{', LOW CONFIDENCE' if estimate.low_confidence else ''}): "
-                   f"{estimate.summary}", level, t=t)
+                   f"{estimate.summary}; best {_fmt(estimate.best_level, '.3g')} +- "
+                   f"{_fmt(estimate.best_level_std, '.2g')} at x = "
+                   f"{_fmt(estimate.best_location, '.3g')} +- "
+                   f"{_fmt(estimate.best_location_std, '.2g')}", level, t=t)
 
     def predicted_boundary(self, points: Sequence[tuple[float, float]], description: str
                            ) -> None:
@@ -789,6 +879,7 @@ class MonitorViews:
         if len(good) < 2:
             self.problems.note("monitor", "predicted boundary has fewer than two points")
             return
+        self._cover(AB_PLANE, good)
         self.recording.log(HEALTHY_BOUNDARY, rr.LineStrips2D(
             [good], colors=[HEALTHY_COLOR], radii=[-2.0], labels=["healthy (predicted)"]),
             static=True)
@@ -801,6 +892,7 @@ class MonitorViews:
         if len(good) < 2:
             return
         self._at(t)
+        self._cover(AB_PLANE, good)
         self.recording.log(DAMAGED_BOUNDARY, rr.LineStrips2D(
             [good], colors=[DAMAGED_COLOR], radii=[-2.0], labels=[label]))
 

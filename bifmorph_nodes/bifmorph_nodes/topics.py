@@ -14,6 +14,8 @@ COMMAND = "actuator/command"
 GAINS = "controller/gains"
 PLANT_STATUS = "plant/status"
 SHAPE = "plant/shape"
+#: Batches of answered samples (w, w', force) for the monitor (SensorTrace.msg).
+TRACE = "plant/trace"
 SCHEDULER_STATUS = "scheduler/status"
 BOUNDARY = "boundary/points"
 ESTIMATE = "detector/estimate"

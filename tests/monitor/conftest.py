@@ -43,3 +43,13 @@ def rrd_rows(path: Path) -> Counter:
         for archetype in archetypes:
             rows[match.group(2), archetype] += int(match.group(1))
     return rows
+
+
+def rrd_chunks(path: Path) -> int:
+    """Chunks in the file (``rerun rrd stats``: what a viewer streams one by one)."""
+    result = subprocess.run([rerun_cli(), "rrd", "stats", str(path)], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0, result.stdout + result.stderr
+    match = re.search(r"num_chunks = ([\d ]+)\n", result.stdout)
+    assert match, result.stdout
+    return int(match.group(1).replace(" ", ""))

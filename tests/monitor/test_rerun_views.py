@@ -90,9 +90,9 @@ def test_every_view_is_written_with_the_rows_fed_in(tmp_path):
             ("/gains/bracket_lower", "Scalars"), ("/gains/bracket_upper", "Scalars"),
             ("/panel/deflection", "LineStrips2D"), ("/phase_portrait/mid10", "LineStrips2D"),
             ("/ab_plane/healthy_predicted", "LineStrips2D"),
-            ("/ab_plane/damaged_fit", "LineStrips2D"), ("/damage/levels", "Points2D"),
-            ("/damage/level_std", "LineStrips2D"), ("/damage/best", "Points2D"),
-            ("/damage/best", "LineStrips2D"), ("/events/scheduler", "TextLog"),
+            ("/ab_plane/damaged_fit", "LineStrips2D"), ("/damage/levels", "BarChart"),
+            ("/damage/unidentifiable", "BarChart"), ("/damage/best", "BarChart"),
+            ("/events/scheduler", "TextLog"),
             ("/events/detector", "TextLog"), ("/events/monitor", "TextLog"),
             ("/ab_plane", "Transform3D"), ("/signals/force", "SeriesLines")):
         assert rows[entity, archetype] >= 1, (entity, archetype, sorted(rows))
@@ -132,28 +132,48 @@ def test_decimation_keeps_every_nth_sample(tmp_path):
     views.close_recording(recording)
 
 
-def test_phase_portrait_velocity_is_the_backward_difference_of_a_sine():
-    # w = A sin(wt): the backward difference is A w cos(w (t - h/2)) up to O((w h)^2).
+def test_phase_portrait_velocity_is_the_central_difference_of_a_sine():
+    # w = A sin(wt): the central difference over +-d h is A w cos(wt) sinc(w d h).
     amplitude, omega = 0.12, views.FLUTTER_FREQUENCY
-    portrait = views.PhasePortrait(samples=50)
-    for k in range(100):
+    half = round(views.DIFFERENCE_HALF_SPAN / H)
+    portrait = views.PhasePortrait(samples=100)
+    for k in range(150):
         portrait.append(k, k * H, amplitude * math.sin(omega * k * H))
-    assert len(portrait.points) == 50
-    t = np.arange(50, 100) * H
-    w, velocity = np.asarray(portrait.points).T
+    points = portrait.points()
+    assert len(points) == 100 - 2 * half  # the window's ends have no centred difference
+    t = np.arange(50 + half, 150 - half) * H
+    w, velocity = points.T
     np.testing.assert_allclose(w, amplitude * np.sin(omega * t), atol=1e-15)
-    np.testing.assert_allclose(velocity, amplitude * omega * np.cos(omega * (t - H / 2)),
-                               atol=amplitude * omega * (omega * H) ** 2)
+    x = omega * half * H
+    np.testing.assert_allclose(velocity, amplitude * omega * np.cos(omega * t) * np.sin(x) / x,
+                               atol=1e-9 * amplitude * omega)
+
+
+def test_phase_portrait_draws_the_noisy_limit_cycle_as_a_thin_ring():
+    # the smeared band: a one-sample difference of w with noise 1e-3 scatters
+    # dw/dtau by sqrt(2) 1e-3 / h = 2.8, i.e. 0.09 on the drawn scale against a radius 0.12
+    amplitude, omega, noise = 0.12, views.FLUTTER_FREQUENCY, 1e-3
+    rng = np.random.default_rng(3)
+    portrait = views.PhasePortrait(samples=800)
+    t = np.arange(800) * H
+    w = amplitude * np.sin(omega * t) + noise * rng.standard_normal(800)
+    portrait.extend(np.arange(800), t, w)
+    w_drawn, velocity = portrait.points().T
+    radius = np.hypot(w_drawn, velocity / omega)
+    # centred over +-8 samples the scatter is 16x smaller: 5.6 % of the radius
+    assert np.std(radius) < 0.05 * amplitude
+    assert abs(np.mean(radius) - amplitude) < 0.05 * amplitude
 
 
 def test_phase_portrait_skips_gaps_and_non_finite_samples():
-    portrait = views.PhasePortrait(samples=10)
-    portrait.append(0, 0.0, 0.0)
-    portrait.append(2, 2 * H, 1.0)  # lost sample 1: no difference across the gap
-    portrait.append(3, 3 * H, math.nan)
-    portrait.append(4, 4 * H, 1.0)  # difference with a NaN: dropped
-    portrait.append(5, 5 * H, 1.5)
-    assert list(portrait.points) == [(1.5, 0.5 / H)]
+    half = round(views.DIFFERENCE_HALF_SPAN / H)
+    portrait = views.PhasePortrait(samples=1000)
+    steps = [k for k in range(4 * half) if k != half]  # lost sample: a run of 3 half-spans
+    for k in steps:
+        portrait.append(k, k * H, math.nan if k == 0 else float(k))
+    points = portrait.points()
+    assert len(points) == (3 * half - 1) - 2 * half  # the run after the gap, minus its ends
+    np.testing.assert_allclose(points[:, 1], 1.0 / H)  # w = k: slope 1 per sample
 
 
 def test_sim_clock_places_stamps_and_commands():
@@ -194,7 +214,7 @@ def test_malformed_input_is_drawn_where_possible_counted_and_reported_once(tmp_p
     assert counts[("plant/shape", "empty shape")] == 1
     assert counts[("boundary/points", "non-finite a or b")] == 1
     assert counts[("detector/estimate", "mismatched array lengths")] == 1
-    assert counts[("detector/estimate", "short level_std or identifiable")] == 1
+    assert counts[("detector/estimate", "short identifiable")] == 1
     assert counts[("detector/estimate", "no locations")] == 1
     assert counts[("controller/gains", "non-finite gain")] == 1
     assert counts[("monitor", "predicted boundary has fewer than two points")] == 1
@@ -204,7 +224,7 @@ def test_malformed_input_is_drawn_where_possible_counted_and_reported_once(tmp_p
     rows = rrd_rows(path)
     assert rows["/signals/displacement", "Scalars"] == 3  # NaN kept: a gap in the plot
     assert rows["/panel/deflection", "LineStrips2D"] == 2  # mismatched and broken shapes
-    assert rows["/damage/levels", "Points2D"] == 1
+    assert rows["/damage/levels", "BarChart"] == 1
 
 
 def test_damage_estimate_allows_a_fit_only_for_one_confident_damage():
@@ -270,8 +290,10 @@ def test_blueprint_shows_every_logged_entity_in_a_view_of_the_right_kind():
         rrb.Spatial2DView: (views.HEALTHY_BOUNDARY, f"{views.MEASURED_POINTS}/healthy",
                             f"{views.MEASURED_INTERVALS}/healthy", views.DAMAGED_BOUNDARY,
                             f"{views.AMPLITUDE}/healthy", f"{views.PHASE_PORTRAIT}/healthy",
-                            views.DEFLECTION, views.DAMAGE_LEVELS, views.DAMAGE_ERRORS,
-                            views.DAMAGE_BEST),
+                            views.DEFLECTION, *(f"{root}/axes/x_ticks" for root in (
+                                views.AB_PLANE, views.PHASE_PORTRAIT, views.AMPLITUDE,
+                                views.PANEL))),
+        rrb.BarChartView: (views.DAMAGE_LEVELS, views.DAMAGE_UNIDENTIFIABLE, views.DAMAGE_BEST),
         rrb.TextLogView: (views.SCHEDULER_EVENTS, views.PLANT_EVENTS, views.CONTROLLER_EVENTS,
                           views.BOUNDARY_EVENTS, views.DETECTOR_EVENTS, views.MONITOR_EVENTS),
     }
