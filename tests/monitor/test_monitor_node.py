@@ -15,7 +15,6 @@ import pytest
 from conftest import rrd_rows, verify_rrd
 
 from bifmorph_msgs.msg import (
-    ActuatorCommand,
     BoundaryPoint,
     DamageEstimate,
     DeflectionShape,
@@ -23,13 +22,16 @@ from bifmorph_msgs.msg import (
     PlantStatus,
     SchedulerStatus,
     SensorSample,
+    SensorTrace,
 )
 from bifmorph_nodes import monitor_node, topics
 
 H = 0.0005
 SAMPLES = 600
-LOW_RATE_TOPICS = (topics.GAINS, topics.SCHEDULER_STATUS, topics.PLANT_STATUS, topics.SHAPE,
-                   topics.BOUNDARY, topics.ESTIMATE)
+TRACE_BATCH = 100  # samples per SensorTrace, as the plant's trace_batch
+#: What the monitor subscribes to (signals:=trace, the default).
+MONITOR_TOPICS = (topics.TRACE, topics.GAINS, topics.SCHEDULER_STATUS, topics.PLANT_STATUS,
+                  topics.SHAPE, topics.BOUNDARY, topics.ESTIMATE)
 
 
 def stamp(msg, t: float):
@@ -67,15 +69,15 @@ def test_build_config_names_bad_parameters():
 
 
 def publish_stream(pubs) -> None:
-    """Samples and commands at ~2 kHz, everything else now and then, malformed ones too."""
+    """Samples at ~2 kHz in trace batches, everything else now and then, malformed ones too."""
     for k in range(SAMPLES):
         t = k * H
-        w = math.nan if k == 100 else 0.05 * math.sin(31.7 * t)
-        pubs[topics.SENSOR].publish(stamp(SensorSample(step=k, sim_time=t, displacement=w,
-                                                       slope=0.1, sensor_location=0.5,
-                                                       control_period=H), t))
-        pubs[topics.COMMAND].publish(stamp(ActuatorCommand(step=k, force=-400.0 * w, a=-400.0),
-                                           t))
+        if k % TRACE_BATCH == 0:
+            steps = range(k, k + TRACE_BATCH)
+            w = [math.nan if j == 100 else 0.05 * math.sin(31.7 * j * H) for j in steps]
+            pubs[topics.TRACE].publish(stamp(SensorTrace(
+                first_step=k, first_time=t, control_period=H, sensor_location=0.5,
+                displacement=w, slope=[0.1] * TRACE_BATCH, force=[-400.0 * v for v in w]), t))
         if k % 100 == 0:
             pubs[topics.GAINS].publish(stamp(FeedbackGains(sequence=k // 100, a=-400.0 - k,
                                                            enabled=True), t))
@@ -107,8 +109,7 @@ class _Publisher:
 
     def __init__(self, rclpy):
         self.node = rclpy.create_node("monitor_test_source")
-        specs = ((SensorSample, topics.SENSOR, topics.LOOP_QOS),
-                 (ActuatorCommand, topics.COMMAND, topics.LOOP_QOS),
+        specs = ((SensorTrace, topics.TRACE, topics.MONITOR_QOS),
                  (FeedbackGains, topics.GAINS, topics.LATCHED_QOS),
                  (SchedulerStatus, topics.SCHEDULER_STATUS, topics.LATCHED_QOS),
                  (PlantStatus, topics.PLANT_STATUS, topics.LATCHED_QOS),
@@ -138,12 +139,10 @@ def test_monitor_process_writes_every_view_and_survives_malformed_input(
 
     path = tmp_path / "monitor.rrd"
     monitor = node_process("monitor", params={
-        "sink": "save", "path": str(path), "silence_report": 1.0,
+        "sink": "save", "path": str(path), "silence_report": 1.0, "decimation": 1,
         # m = 8, continuous loop: the predicted boundary takes a fraction of a second.
         "sections": 8, "control_period": 0.0, "boundary_b_range": [-1.0, 1.0]})
-    monitor.wait_for_graph("monitor", subscribers=LOW_RATE_TOPICS, timeout=20.0)
-    monitor.wait_for_graph("monitor_taps", subscribers=[topics.SENSOR, topics.COMMAND],
-                           timeout=10.0)
+    monitor.wait_for_graph("monitor", subscribers=MONITOR_TOPICS, timeout=20.0)
     source = _Publisher(rclpy)
     try:
         source.wait_for_subscribers(timeout=10.0)
@@ -160,9 +159,9 @@ def test_monitor_process_writes_every_view_and_survives_malformed_input(
     stop_seconds = time.monotonic() - started
     log = monitor.log()
     assert "Traceback" not in log, log
-    for topic in (topics.SENSOR, topics.ESTIMATE):
+    for topic in (topics.TRACE, topics.ESTIMATE):
         assert f"{topic}: no message yet" in log
-    assert "sensor/sample: non-finite values x1" in log
+    assert "plant/trace: non-finite values x1" in log
     assert "plant/shape: mismatched array lengths x1" in log
     assert "boundary/points: non-finite a or b x1" in log
     assert "detector/estimate: mismatched array lengths x1" in log
@@ -170,10 +169,9 @@ def test_monitor_process_writes_every_view_and_survives_malformed_input(
 
     verify_rrd(path)
     rows = rrd_rows(path)
-    # Best effort taps: allow a few lost samples, but most must be there.
+    # a reliable trace: every sample (decimation 1)
     for entity in ("/signals/displacement", "/signals/slope", "/signals/force"):
-        assert 0.9 * SAMPLES <= rows[entity, "Scalars"] <= SAMPLES, (entity, rows[entity,
-                                                                                  "Scalars"])
+        assert rows[entity, "Scalars"] == SAMPLES, (entity, rows[entity, "Scalars"])
     # Latched topics keep only the newest value (depth 1): some may be overwritten.
     assert 1 <= rows["/gains/a", "Scalars"] <= SAMPLES // 100
     assert 1 <= rows["/scheduler/growth_rate", "Scalars"] <= SAMPLES // 100 - 1  # first NaN
@@ -184,7 +182,8 @@ def test_monitor_process_writes_every_view_and_survives_malformed_input(
                               ("/ab_plane/healthy_predicted", "LineStrips2D"),
                               ("/ab_plane/intervals/mid10", "LineStrips2D"),
                               ("/amplitude/mid10", "Points2D"),
-                              ("/damage/levels", "Points2D"), ("/damage/best", "Points2D"),
+                              ("/damage/levels", "BarChart"), ("/damage/best", "BarChart"),
+                              ("/ab_plane/axes/x_ticks", "Points2D"),
                               ("/events/scheduler", "TextLog"), ("/events/plant", "TextLog"),
                               ("/events/controller", "TextLog"), ("/events/boundary", "TextLog"),
                               ("/events/detector", "TextLog"), ("/events/monitor", "TextLog")):
@@ -196,7 +195,7 @@ def test_sigterm_finishes_the_rrd_too(node_process, tmp_path):
     path = tmp_path / "terminated.rrd"
     monitor = node_process("monitor", params={"sink": "save", "path": str(path),
                                               "predict_boundary": False})
-    monitor.wait_for_graph("monitor", subscribers=LOW_RATE_TOPICS, timeout=20.0)
+    monitor.wait_for_graph("monitor", subscribers=MONITOR_TOPICS, timeout=20.0)
     os.kill(monitor.pid, signal.SIGTERM)
     deadline = time.monotonic() + 10.0
     while monitor.running and time.monotonic() < deadline:

@@ -24,8 +24,10 @@ def test_replaying_a_bag_into_the_monitor_rebuilds_the_views(node_process, tmp_p
         pytest.skip("bags/mid10_sweep not recorded (scripts/record_example_bags.sh)")
     counts = {t.name: t.message_count for t in open_bag(BAG).summary().topics}
     rrd = tmp_path / "replay.rrd"
+    # the bag holds the loop's raw topics: the monitor takes them (signals raw), every one
     monitor = node_process("monitor", params={"sink": "save", "path": str(rrd),
-                                              "predict_boundary": False, "niceness": 0})
+                                              "predict_boundary": False, "niceness": 0,
+                                              "signals": "raw", "decimation": 1})
     monitor.wait_for_graph("monitor", timeout=30.0)
     # the monitor is on the graph already; its subscriptions match within the delay
     replay = node_process("replay", params={"bag": str(BAG), "rate": 5.0, "delay": 3.0})
@@ -43,5 +45,5 @@ def test_replaying_a_bag_into_the_monitor_rebuilds_the_views(node_process, tmp_p
     assert rows["/signals/displacement", "Scalars"] >= 0.5 * samples
     assert rows["/signals/force", "Scalars"] >= 0.5 * counts["/actuator/command"]
     assert rows["/ab_plane/measured/mid10", "Points2D"] >= 1
-    assert rows["/damage/levels", "Points2D"] >= 1
+    assert rows["/damage/levels", "BarChart"] >= 1
     assert any(entity.startswith("/phase_portrait/") for entity, _ in rows)

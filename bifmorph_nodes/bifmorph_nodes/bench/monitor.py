@@ -2,9 +2,12 @@
 
 Plant + controller in lockstep with and without a monitor saving an ``.rrd``,
 interleaved A B A B so that load drift on the shared cores cancels; the
-figure is the median of the per-round ratios. The monitor's one-off boundary
-prediction is switched off: it is a start-up job at nice 19, not the
-steady-state cost measured here.
+figure is the median of the per-round ratios, the worst round beside it
+(issue 16: the goal holds in every full run). The monitor takes the plant's
+batched trace (``plant/trace``, the plant's default ``trace_batch``); the plant
+publishes it in both arms. The monitor's one-off boundary prediction is
+switched off: it is a start-up job at nice 19, not the steady-state cost
+measured here.
 """
 from __future__ import annotations
 
@@ -41,8 +44,8 @@ def measure(log_dir: Path, warmup: float, duration: float, *, monitor: bool) -> 
         try:
             for process in extra:
                 process.start()
-                # its high-rate subscriptions belong to a second, unspun node
-                process.wait_for_graph("monitor", timeout=GRAPH_TIMEOUT)
+                process.wait_for_graph("monitor", subscribers=["plant/trace"],
+                                       timeout=GRAPH_TIMEOUT)
             start_loop(processes)
             return probe.rate(warmup, duration)["steps_per_second"]
         finally:
@@ -66,8 +69,8 @@ def run(quick: bool = False, log_dir=None) -> dict:
 def table_rows(report: dict) -> list[Row]:
     """One row: loop rate with the monitor against without it."""
     ratio = report["ratio"]["median"]
-    return [Row("monitor", "loop steps/s with the monitor (sink save)",
-                format_spread(report["with"], ".0f"),
+    return [Row("monitor", "loop steps/s with the monitor (sink save, plant/trace; worst "
+                f"round {report['ratio']['min']:.2f}x)", format_spread(report["with"], ".0f"),
                 f"without: {format_spread(report['without'], '.0f')}", ratio,
                 f">= {1 - COST_GOAL:g}x", ratio >= 1 - COST_GOAL)]
 
