@@ -3,7 +3,9 @@
 Publishes ``sensor/sample`` (w and w' at x_s) every control period h and
 applies the latest ``actuator/command`` with a zero-order hold; publishes
 ``/clock`` (1 s of ROS time = 1 nondimensional time unit tau), the full
-deflection ``plant/shape`` at a low rate and ``plant/status``.
+deflection ``plant/shape`` at a low rate, ``plant/status`` and, for the
+monitor, ``plant/trace``: the answered samples with their forces, one
+message per ``trace_batch`` (:mod:`.trace`).
 
 Modes:
 
