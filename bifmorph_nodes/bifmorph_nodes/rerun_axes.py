@@ -21,8 +21,9 @@ import rerun as rr
 AXES = "axes"
 #: Colour of the frame, ticks and numbers (grey: under the data, readable on dark and light).
 AXIS_COLOR = (170, 170, 170)
-#: Ticks per axis the spacing aims at (a round step of 1, 2 or 5 times a power of ten).
-TICK_TARGET = 5
+#: Ticks per axis the spacing aims at (a round step of 1, 2 or 5 times a power of ten):
+#: at 5 the numbers of the narrow panel view ran into each other in the web viewer.
+TICK_TARGET = 4
 #: Tick length and the gap to the numbers, as fractions of the other axis's span.
 TICK_FRACTION = 0.02
 LABEL_FRACTION = 0.06

@@ -65,19 +65,19 @@ def test_a_malformed_trace_is_counted_not_drawn_wrong(tmp_path):
 
 
 @pytest.mark.parametrize("low, high, expected", [
-    (-600.0, -380.0, (-600.0, -350.0, 50.0)),  # the healthy boundary's a over b in [-10, 10]
+    (-600.0, -380.0, (-600.0, -300.0, 100.0)),  # the healthy boundary's a, b in [-10, 10]
     (-10.0, 10.0, (-10.0, 10.0, 5.0)),
-    (0.0, 1.0, (0.0, 1.0, 0.2)),
-    (-0.123, 0.118, (-0.15, 0.15, 0.05)),
+    (0.0, 1.0, (0.0, 1.0, 0.5)),
+    (-0.123, 0.118, (-0.2, 0.2, 0.1)),
     (2.0, 2.0, (1.8, 2.2, 0.1)),  # one value: widened by 10 %
 ])
 def test_ticks_are_round_numbers_covering_the_data(low, high, expected):
     start, stop, step = axes.nice_range(low, high)
     assert start <= low and stop >= high
     np.testing.assert_allclose((start, stop, step), expected, rtol=1e-12)
-    assert 3 <= round((stop - start) / step) <= 10
+    assert 2 <= round((stop - start) / step) <= 8
     assert axes.tick_text(-0.0, 0.05) == "0" and axes.tick_text(-350.0, 50.0) == "-350"
-    assert axes.tick_text(0.15, 0.05) == "0.15"
+    assert axes.tick_text(0.15, 0.05) == "0.15" and axes.tick_text(0.5, 0.5) == "0.5"
 
 
 def test_every_plot_has_axes_over_its_data_and_the_damage_bars_their_x(tmp_path):
