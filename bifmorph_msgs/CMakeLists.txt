@@ -9,6 +9,7 @@ find_package(std_msgs REQUIRED)
 set(msg_files
   "msg/SensorSample.msg"
   "msg/FeedbackGains.msg"
+  "msg/LoopLease.msg"
   "msg/ActuatorCommand.msg"
   "msg/PlantStatus.msg"
   "msg/DeflectionShape.msg"

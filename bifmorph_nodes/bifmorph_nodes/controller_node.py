@@ -4,6 +4,12 @@ Subscribes to ``sensor/sample``, answers every new sample with one
 ``actuator/command`` stamped with the step it answers, and takes its gains
 from ``controller/gains`` (latched, so a restarted controller resumes with
 the current gains). Parameters give the initial gains and the safety limits.
+In lockstep it answers only the samples the scheduler's ``controller/lease``
+allows (:class:`.core.controller.FeedbackController`); a sample past the
+bound waits for the bound to move, and the plant's watchdog covers a
+scheduler that is late (repeat, then SAFE). A scheduler that is gone (its
+lease writer left the graph) ends the lease: the controller answers every
+sample again with the last gains.
 Samples come in and commands go out as serialized bytes (:mod:`.wire`); a
 sample whose bytes are not a ``SensorSample`` is counted and not answered.
 """
@@ -14,7 +20,7 @@ import struct
 
 from rclpy.node import Node
 
-from bifmorph_msgs.msg import ActuatorCommand, FeedbackGains, SensorSample
+from bifmorph_msgs.msg import ActuatorCommand, FeedbackGains, LoopLease, SensorSample
 
 from . import topics
 from .conversions import command_to_wire, law_from_gains
@@ -28,6 +34,9 @@ from .wire import SAMPLE
 #: Hard |w| at the sensor above which the controller commands zero force
 #: (W/h; NOTES.md: the designed subcritical limit cycle is ~0.1).
 DEFAULT_DISPLACEMENT_LIMIT = 0.5
+#: Wall seconds between looks for the lease's writer on the graph (a dead
+#: scheduler must not hold the loop; the plant's SAFE comes after 1 s).
+LEASE_CHECK_PERIOD = 0.5
 
 PARAMETERS = (
     ParameterSpec("a", 0.0, "linear gain on w(x_s) (nondimensional force per unit w)"),
@@ -42,6 +51,9 @@ PARAMETERS = (
                   "hard |w(x_s)| limit: above it the force is zero (W/h)", low=0.0),
     ParameterSpec("cubic_output", 0, "output the nonlinear terms act on: 0 = w, 1 = w'",
                   low=0, high=1),
+    ParameterSpec("wait_for_lease", False, "lockstep: answer nothing until the scheduler's "
+                  "first lease (a deterministic start: the scheduler sees sample 0 first)",
+                  read_only=True),
 )
 
 
@@ -67,6 +79,12 @@ class ControllerNode(Node):
         self.create_subscription(SensorSample, topics.SENSOR, self._on_sample, topics.LOOP_QOS,
                                  raw=True)
         self.create_subscription(FeedbackGains, topics.GAINS, self._on_gains, topics.LATCHED_QOS)
+        self.create_subscription(LoopLease, topics.LEASE, self._on_lease, topics.LATCHED_QOS)
+        if self._parameter_table.values["wait_for_lease"]:
+            self._controller.grant(0, 0)
+        self._waiting = None  # (header, sample) past the lease, answered when it moves
+        self._lease_seen = False  # a lease writer was on the graph
+        self.create_timer(LEASE_CHECK_PERIOD, self._check_lease_writer)
         self._warned_rejected = False
         self._malformed_samples = 0
         self.get_logger().info(
@@ -88,6 +106,30 @@ class ControllerNode(Node):
         except ParameterError as error:
             self.get_logger().error(f"gains #{msg.sequence} rejected, keeping the previous "
                                     f"gains: {error}")
+        self._answer_waiting()
+
+    def _on_lease(self, msg: LoopLease) -> None:
+        self._lease_seen = True
+        if msg.answer_before == LoopLease.UNLIMITED:
+            self._controller.end_lease()
+        else:
+            self._controller.grant(msg.answer_before, msg.gains_sequence)
+        self._answer_waiting()
+
+    def _check_lease_writer(self) -> None:
+        if self._lease_seen and self._controller.leased and \
+                self.count_publishers(topics.LEASE) == 0:
+            self._lease_seen = False
+            self._controller.end_lease()
+            self.get_logger().warning("the scheduler's lease writer left the graph: answering "
+                                      "every sample with the last gains")
+            self._answer_waiting()
+
+    def _answer_waiting(self) -> None:
+        if self._waiting is not None and self._controller.may_answer(self._waiting[1].step):
+            header, sample = self._waiting
+            self._waiting = None
+            self._answer(header, sample)
 
     def _on_sample(self, data: bytes) -> None:
         try:
@@ -95,6 +137,12 @@ class ControllerNode(Node):
         except struct.error:  # not a SensorSample's bytes: nothing to answer
             self._malformed_samples += 1
             return
+        if not self._controller.may_answer(sample.step):
+            self._waiting = (header, sample)  # past the lease: answered when it moves
+            return
+        self._answer(header, sample)
+
+    def _answer(self, header: bytes, sample) -> None:
         command = self._controller.answer(sample.step, sample.displacement, sample.slope)
         if command is None:
             return

@@ -5,7 +5,11 @@ declared with descriptors (description, range, constraints) and every
 change, at start-up or at run time, is validated by building the node's
 frozen core configuration from the candidate values: the core validators
 produce the message (naming the parameter, the value and what is allowed),
-a rejected change leaves the node running with its old values.
+a rejected change leaves the node running with its old values. The
+descriptor's range is the one the configuration accepts: an end of
+``low``/``high`` that the core refuses (an open interval, e.g. a period
+> 0) is advertised as the nearest value inside it, so ``ros2 param
+describe`` never offers a bound that a set then rejects.
 """
 from __future__ import annotations
 
@@ -40,7 +44,8 @@ class ParameterSpec:
     description : str
         Shown by ``ros2 param describe``; say the unit.
     low, high : float, optional
-        Closed range for the descriptor (open ends are checked by the core).
+        Range for the descriptor; whether each end is open is taken from the
+        node's configuration (:class:`ParameterTable`).
     constraints : str
         Extra constraints in words, e.g. ``"strictly increasing"``.
     read_only : bool
@@ -55,23 +60,31 @@ class ParameterSpec:
     constraints: str = ""
     read_only: bool = False
 
-    def descriptor(self) -> ParameterDescriptor:
-        """The ROS descriptor for this row."""
-        descriptor = ParameterDescriptor(description=self.description,
-                                         additional_constraints=self.constraints,
-                                         read_only=self.read_only,
-                                         dynamic_typing=True)
-        if self.low is not None or self.high is not None:
+    @property
+    def numeric(self) -> bool:
+        """Whether the parameter is an int or a float (the kinds a range applies to)."""
+        return isinstance(self.default, (int, float)) and not isinstance(self.default, bool)
+
+    def descriptor(self, low_open: bool = False, high_open: bool = False
+                   ) -> ParameterDescriptor:
+        """The ROS descriptor for this row; ``low_open``/``high_open``: that end excluded."""
+        constraints = [self.constraints] if self.constraints else []
+        descriptor = ParameterDescriptor(read_only=self.read_only, dynamic_typing=True,
+                                         description=self.description)
+        if self.numeric and (self.low is not None or self.high is not None):
             low = -math.inf if self.low is None else self.low
             high = math.inf if self.high is None else self.high
-            if isinstance(self.default, bool):
-                pass
-            elif isinstance(self.default, int):
+            constraints += [f"> {low:g}"] * low_open + [f"< {high:g}"] * high_open
+            if isinstance(self.default, int):
+                low, high = low + low_open, high - high_open
                 descriptor.integer_range = [IntegerRange(
                     from_value=int(max(low, -2 ** 62)), to_value=int(min(high, 2 ** 62)), step=1)]
-            elif isinstance(self.default, float):
+            else:
+                low = math.nextafter(low, math.inf) if low_open else low
+                high = math.nextafter(high, -math.inf) if high_open else high
                 descriptor.floating_point_range = [FloatingPointRange(
                     from_value=float(low), to_value=float(high), step=0.0)]
+        descriptor.additional_constraints = "; ".join(constraints)
         return descriptor
 
     def coerce(self, value):
@@ -125,9 +138,22 @@ class ParameterTable:
         self._started = False
         node.add_on_set_parameters_callback(self._validate)
         for spec in specs:
-            node.declare_parameter(spec.name, spec.default, spec.descriptor())
+            node.declare_parameter(spec.name, spec.default,
+                                   spec.descriptor(self._refused(spec, spec.low),
+                                                   self._refused(spec, spec.high)))
         self.config = build(dict(self._values))
         self._started = True
+
+    def _refused(self, spec: ParameterSpec, bound) -> bool:
+        """Whether the configuration refuses ``spec`` at its own descriptor ``bound``."""
+        if bound is None or not spec.numeric or not math.isfinite(bound):
+            return False
+        try:
+            self._build({**self._values, spec.name: spec.coerce(type(spec.default)(bound))})
+        except (ParameterError, ValueError, ArithmeticError) as error:
+            # a refusal that names another parameter is that one's business
+            return not isinstance(error, ParameterError) or spec.name in str(error)
+        return False
 
     @property
     def values(self) -> dict:

@@ -210,11 +210,15 @@ class PlantNode(Node):
 
     def _on_set_scenario(self, request, response):
         p = self._panel.params
+
+        def unless_unset(requested: float, current: float) -> float:
+            # 0 (the field's default: a request that does not set it) and NaN keep the
+            # current location; 0 is never a valid x in (0, 1)
+            return current if requested == 0.0 or math.isnan(requested) else requested
+
         try:
-            xs = p.sensor_location if math.isnan(request.sensor_location) \
-                else request.sensor_location
-            xa = p.actuator_location if math.isnan(request.actuator_location) \
-                else request.actuator_location
+            xs = unless_unset(request.sensor_location, p.sensor_location)
+            xa = unless_unset(request.actuator_location, p.actuator_location)
             params = PanelParameters(
                 sections=p.sections, flow_velocity=p.flow_velocity, inplane_load=p.inplane_load,
                 poisson_ratio=p.poisson_ratio, mass_ratio=p.mass_ratio, sensor_location=xs,

@@ -2,12 +2,22 @@
 
 A thin adapter over :class:`core.sweep.SweepScheduler`: every
 ``sensor/sample`` is fed to the state machine; its events become
-``controller/gains`` (applied from a scheduled sample, so lockstep runs are
-deterministic), ``boundary/points`` (transient-local: a late or restarted
+``controller/gains``, ``boundary/points`` (transient-local: a late or restarted
 detector gets every point), ``scheduler/status`` and log lines. Services
 ``scheduler/start|stop|reset``. If the plant reports a fault (SAFE or
 TRIPPED, e.g. the controller died), the sweep of the current b is restarted
 once the plant runs again.
+
+Lockstep runs are a pure function of their inputs: gains decided on sample
+k apply from step k + 1 + ``gains_lead``, and ``controller/lease`` lets the
+controller answer only the samples before that step, moved on every
+``gains_lead // 2`` analysed samples. However slowly the scheduler keeps up,
+the controller never answers a sample the scheduler could still decide
+about; a lagging scheduler only slows the loop (the plant's watchdog repeats
+a sample after 0.2 s and goes SAFE after its command timeout). A plant in
+real-time mode (or a rig driver) cannot wait: there the lease is unlimited
+and the gains land when they arrive; samples are held until the controller's
+answers show the step they took effect.
 """
 from __future__ import annotations
 
@@ -19,6 +29,7 @@ from bifmorph_msgs.msg import (
     ActuatorCommand,
     BoundaryPoint,
     FeedbackGains,
+    LoopLease,
     PlantStatus,
     SchedulerStatus,
     SensorSample,
@@ -27,6 +38,7 @@ from bifmorph_msgs.srv import ResetSweep, StartSweep, StopSweep
 
 from . import topics
 from .conversions import gains_to_msg, measured_point_to_msg
+from .core import controller as core_controller
 from .core.feedback import FeedbackLaw
 from .core.sweep import (
     PHASES,
@@ -46,10 +58,11 @@ from .parameters import ParameterSpec, ParameterTable
 MAX_HELD_SAMPLES = 5000
 #: Control period assumed until the first sample tells the plant's.
 DEFAULT_PERIOD = 0.0005
-#: Samples between a gains decision and the sample it applies to: covers the
-#: scheduler -> controller transport (~1 sample here) with a wide margin, so
-#: the switch happens at the same sample whatever the load.
-DEFAULT_GAINS_LEAD = 20
+#: Samples between a gains decision and the sample it applies to: the lease
+#: lets the controller run this far ahead of the scheduler's analysis (renewed
+#: every half of it), so a scheduler lagging less than half of it never slows
+#: the loop (core.controller.DEFAULT_GAINS_LEAD, shared with run_sweep).
+DEFAULT_GAINS_LEAD = core_controller.DEFAULT_GAINS_LEAD
 
 _DEFAULT = SweepConfig()
 #: Parameters that map one-to-one onto SweepConfig fields (same names).
@@ -91,6 +104,8 @@ PARAMETERS = tuple(ParameterSpec(name, default, description)
     ParameterSpec("actuator_location", 0.5, "x_a of the rig, recorded with each point"),
     ParameterSpec("status_period", 0.05, "tau between status messages", low=0.0),
 )
+#: Phases in which no sweep runs (start is allowed, stop has nothing to stop).
+_IDLE_PHASES = ("idle", "done", "aborted")
 _PHASE_CODES = {name: getattr(SchedulerStatus, f"PHASE_{name.upper()}") for name in PHASES}
 
 
@@ -129,6 +144,12 @@ class SchedulerNode(Node):
                                                 topics.BOUNDARY_QOS)
         self._status_pub = self.create_publisher(SchedulerStatus, topics.SCHEDULER_STATUS,
                                                  topics.LATCHED_QOS)
+        self._lease_pub = self.create_publisher(LoopLease, topics.LEASE, topics.LATCHED_QOS)
+        self._lockstep = True  # until the plant says it runs in real time
+        self._leased_at = None  # the sample the last lease was granted on
+        # nothing may be answered before sample 0 is analysed (a controller that
+        # waits for the lease then starts the same way whenever this node came up)
+        self._publish_lease(0)
         self.create_subscription(SensorSample, topics.SENSOR, self._on_sample, topics.LOOP_QOS)
         self.create_subscription(ActuatorCommand, topics.COMMAND, self._on_command,
                                  topics.LOOP_QOS)
@@ -150,13 +171,20 @@ class SchedulerNode(Node):
 
     def _on_parameters(self, cfg: dict) -> None:
         self._cfg = cfg
-        if self._scheduler.phase in ("idle", "done", "aborted"):
+        if self._scheduler.phase in _IDLE_PHASES:
             self._scheduler = SweepScheduler(cfg["sweep"])
             self.get_logger().info("sweep configuration updated")
         else:
             self.get_logger().warning("sweep configuration changed: applies to the next sweep")
 
     def _on_start(self, request, response):
+        if self._scheduler.phase not in _IDLE_PHASES:
+            status = self._scheduler.status()
+            response.success = False
+            response.message = (f"a sweep is running ({status.phase} at b = {status.b:g}, "
+                                f"{status.points} points so far): call {topics.STOP_SWEEP} "
+                                f"first, or {topics.RESET_SWEEP} to also forget its points")
+            return response
         try:
             changes = {**({"strategy": request.strategy} if request.strategy else {}),
                        **({"b_values": list(request.b_values)} if request.b_values else {})}
@@ -178,8 +206,14 @@ class SchedulerNode(Node):
         self._act(self._scheduler.start())
 
     def _on_stop(self, request, response):
+        phase = self._scheduler.phase
+        if phase in _IDLE_PHASES:
+            response.success = False
+            response.message = f"no sweep is running (phase {phase}): nothing to stop"
+            return response
         self._act(self._scheduler.stop())
-        response.success, response.message = True, f"sweep {self._scheduler.phase}"
+        response.success = True
+        response.message = f"sweep stopped in phase {phase}: now {self._scheduler.phase}"
         return response
 
     def _on_reset(self, request, response):
@@ -192,11 +226,17 @@ class SchedulerNode(Node):
 
     def _on_plant_status(self, msg: PlantStatus) -> None:
         self._scenario = self._scenario or msg.scenario
+        if self._lockstep and msg.mode == PlantStatus.MODE_REAL_TIME:
+            # a real-time plant does not wait: a bound would only make commands late
+            self._lockstep = False
+            self._publish_lease(LoopLease.UNLIMITED)
+            self.get_logger().info("plant in real time: no lease, gains land when they "
+                                   "arrive")
         faulted = msg.state in (PlantStatus.STATE_SAFE, PlantStatus.STATE_TRIPPED)
         if faulted and not self._plant_fault:
             self.get_logger().error(f"plant fault: {msg.fault}")
-        elif self._plant_fault and not faulted and self._scheduler.phase not in (
-                "idle", "done", "aborted"):
+        elif self._plant_fault and not faulted and \
+                self._scheduler.phase not in _IDLE_PHASES:
             self.get_logger().warning("plant running again: restarting the current b")
             self._act(self._scheduler.restart_current())
         self._plant_fault = faulted
@@ -204,7 +244,26 @@ class SchedulerNode(Node):
     # -- the loop ----------------------------------------------------------------------
 
     def _on_sample(self, msg: SensorSample) -> None:
-        self._step = msg.step
+        if msg.step == self._step and self._sample is not None:
+            return  # the plant said the sample again (its answer was slow): seen already
+        self._step = msg.step  # decisions made now apply from step + 1 + gains_lead
+        self._handle(msg)
+        if self._lockstep:
+            self._renew_lease(msg.step)
+
+    def _renew_lease(self, step: int) -> None:
+        """Clear the controller up to the first step a decision on ``step`` can change."""
+        lead = self._cfg["gains_lead"]
+        if self._leased_at is None or not 0 <= step - self._leased_at < max(1, (lead + 1) // 2):
+            self._leased_at = step
+            self._publish_lease(step + 1 + lead)
+
+    def _publish_lease(self, answer_before: int) -> None:
+        msg = LoopLease(answer_before=answer_before, gains_sequence=self._sequence)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._lease_pub.publish(msg)
+
+    def _handle(self, msg: SensorSample) -> None:
         if self._sample is None:
             self._sample = msg
             self._status_every = max(1, round(self._cfg["status_period"] / msg.control_period))
@@ -214,9 +273,14 @@ class SchedulerNode(Node):
             self._publish_status("")
         if self._plant_fault:
             return  # samples of a safe ring-down are not a probe
-        if self._active_from is None or msg.step < self._active_from:
-            # answered with the previous gains (or not yet known to be answered with
-            # the new ones): not part of any analysis window, but still watched
+        if self._active_from is not None and msg.step < self._active_from:
+            # answered with the previous gains: not part of any analysis window, but
+            # still watched
+            if abs(msg.displacement) >= self._scheduler.config.amplitude_limit:
+                self._feed(msg)
+            return
+        if self._active_from is None:
+            # real time: not yet known to be answered with the new gains
             self._held.append(msg)
             if len(self._held) > MAX_HELD_SAMPLES or \
                     abs(msg.displacement) >= self._scheduler.config.amplitude_limit:
@@ -263,12 +327,15 @@ class SchedulerNode(Node):
 
     def _send_gains(self, command: GainsCommand) -> None:
         self._sequence += 1
-        self._active_from = None  # until a command carrying this sequence is seen
+        from_step = self._step + 1 + self._cfg["gains_lead"]
+        # lockstep: the lease makes the controller switch exactly there; real time:
+        # held until a command carrying this sequence shows where it did
+        self._active_from = from_step if self._lockstep else None
         law = FeedbackLaw(a=command.a, b=command.b, beta=command.beta, gamma=command.gamma,
                           force_limit=command.force_limit)
         msg = gains_to_msg(law, enabled=command.enabled, sequence=self._sequence,
                            kick_force=command.kick_force, kick_samples=command.kick_samples,
-                           from_step=self._step + 1 + self._cfg["gains_lead"])
+                           from_step=from_step)
         msg.header.stamp = self.get_clock().now().to_msg()
         self._gains_pub.publish(msg)
 

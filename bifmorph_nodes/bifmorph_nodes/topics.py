@@ -12,6 +12,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 SENSOR = "sensor/sample"
 COMMAND = "actuator/command"
 GAINS = "controller/gains"
+LEASE = "controller/lease"
 PLANT_STATUS = "plant/status"
 SHAPE = "plant/shape"
 SCHEDULER_STATUS = "scheduler/status"

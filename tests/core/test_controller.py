@@ -103,6 +103,36 @@ def test_gains_switch_exactly_at_from_step_and_late_gains_apply_at_once():
     assert controller.gains_sequence == 2
 
 
+def test_gains_waiting_for_their_steps_each_take_over_at_their_own_step():
+    # two decisions closer together than the lead: both wait, neither is lost
+    controller = FeedbackController(FeedbackLaw(a=-1.0))
+    controller.answer(0, 1e-3, 0.0)
+    controller.set_gains(FeedbackLaw(a=-2.0), enabled=True, sequence=1, from_step=3)
+    controller.set_gains(FeedbackLaw(a=-3.0), enabled=True, sequence=2, from_step=5)
+    gains = [controller.answer(k, 1.0, 0.0).law.a for k in range(1, 7)]
+    assert gains == [-1.0, -1.0, -2.0, -2.0, -3.0, -3.0]
+    # newer gains from an earlier step supersede the ones still waiting
+    controller.set_gains(FeedbackLaw(a=-4.0), enabled=True, sequence=3, from_step=9)
+    controller.set_gains(FeedbackLaw(a=-5.0), enabled=True, sequence=4, from_step=8)
+    assert [controller.answer(k, 1.0, 0.0).law.a for k in range(7, 11)] == [
+        -3.0, -5.0, -5.0, -5.0]
+
+
+def test_the_lease_bounds_the_samples_answered_until_its_gains_arrived():
+    controller = FeedbackController(FeedbackLaw(a=-1.0))
+    assert controller.may_answer(10 ** 9) and not controller.leased  # no lease: every sample
+    controller.grant(0, 0)  # a scheduler that has analysed nothing yet
+    assert not controller.may_answer(0)
+    controller.grant(3, 1)  # through step 2, once gains 1 are here
+    assert not controller.may_answer(0)  # the lease overtook its gains
+    controller.set_gains(FeedbackLaw(a=-2.0), enabled=True, sequence=1, from_step=3)
+    assert [controller.may_answer(k) for k in range(5)] == [True, True, True, False, False]
+    controller.end_lease()
+    assert controller.may_answer(10 ** 9) and not controller.leased
+    with pytest.raises(ParameterError, match="answer_before must be an integer >= 0, got -1"):
+        controller.grant(-1, 0)
+
+
 def test_bad_gains_are_refused_and_the_previous_gains_kept():
     controller = FeedbackController(LAW)
     with pytest.raises(ParameterError, match="a must be finite, got nan"):

@@ -8,6 +8,11 @@ are not answered at all (out of order or duplicated). This is the second of
 the two independent safety layers (the scheduler is the first, the plant's
 trip the last): whatever the scheduler asks, the force is clamped and cut
 here.
+
+In lockstep the scheduler may also grant a *lease* (:meth:`FeedbackController.grant`):
+samples from its bound on are not answered until the bound moves, so the
+loop never runs past a step the scheduler has not cleared and every gains
+change lands at the step it was scheduled for, whatever the load.
 """
 from __future__ import annotations
 
@@ -17,6 +22,13 @@ from enum import IntEnum
 
 from .feedback import FeedbackLaw
 from .validation import require_int, require_range, require_real
+
+#: Samples between the sample a gains decision is made on and the first one
+#: the new gains answer (decided on k: from k + 1 + lead). In lockstep the
+#: controller may run this far ahead of the scheduler's analysis; the lease is
+#: renewed every half of it (one lease message per 50 samples), so a scheduler
+#: lagging less than 50 samples (12 ms of a 4000 steps/s loop) never stalls it.
+DEFAULT_GAINS_LEAD = 100
 
 
 class ForceSource(IntEnum):
@@ -65,7 +77,10 @@ class FeedbackController:
         self._kick_left = 0
         self._last_step = -1
         self._last_command: ForceCommand | None = None
-        self._pending = None
+        self._pending: list[tuple[int, tuple]] = []  # (from_step, gains) in arrival order
+        self.received_sequence = 0  # the newest gains sequence received (pending or not)
+        self._answer_before: int | None = None  # lease bound; None: no lease
+        self._lease_sequence = 0
         self.late_gains = 0
         self.rejected_samples = 0
         self.stale_samples = 0
@@ -78,23 +93,53 @@ class FeedbackController:
         Scheduling the switch at a sample, rather than on arrival, keeps a
         lockstep run deterministic: the sample at which the gains change
         does not depend on transport delay or load. A kick lasts
-        ``kick_samples`` answered samples from the switch.
+        ``kick_samples`` answered samples from the switch. Gains still waiting
+        for their step stay queued (each takes over at its own step) unless
+        these newer ones start no later.
         """
         pending = (law, bool(enabled), require_int("sequence", sequence, minimum=0),
                    require_real("kick_force", kick_force),
                    require_int("kick_samples", kick_samples, minimum=0))
         from_step = require_int("from_step", from_step, minimum=0)
+        self.received_sequence = pending[2]
         if from_step <= self._last_step + 1:
             if from_step and from_step <= self._last_step:
                 self.late_gains += 1
+            self._pending.clear()  # the newest gains supersede any still waiting
             self._switch(*pending)
         else:
-            self._pending = (from_step, pending)
+            # gains scheduled at or after this step are superseded by the newer ones
+            self._pending = [p for p in self._pending if p[0] < from_step]
+            self._pending.append((from_step, pending))
 
     def _switch(self, law, enabled, sequence, kick_force, kick_samples) -> None:
         self.law, self.enabled, self.gains_sequence = law, enabled, sequence
         self._kick_force, self._kick_left = kick_force, kick_samples
-        self._pending = None
+
+    def grant(self, answer_before: int, gains_sequence: int) -> None:
+        """Lease: answer samples before step ``answer_before`` once gains ``gains_sequence``
+        (or newer) have arrived.
+
+        The scheduler grants it after deciding on sample ``answer_before - 1 - lead``;
+        the sequence closes the race between the gains and the lease, which may
+        travel on different topics.
+        """
+        self._answer_before = require_int("answer_before", answer_before, minimum=0)
+        self._lease_sequence = require_int("gains_sequence", gains_sequence, minimum=0)
+
+    def end_lease(self) -> None:
+        """Answer every sample again (the scheduler that granted the lease is gone)."""
+        self._answer_before = None
+
+    @property
+    def leased(self) -> bool:
+        """Whether a lease bounds the samples answered."""
+        return self._answer_before is not None
+
+    def may_answer(self, step: int) -> bool:
+        """Whether the lease (if any) lets sample ``step`` be answered now."""
+        return self._answer_before is None or (
+            step < self._answer_before and self.received_sequence >= self._lease_sequence)
 
     def answer(self, step: int, y1: float, y2: float) -> ForceCommand | None:
         """The force for sample ``step`` with outputs ``(y1, y2)``; None if stale.
@@ -112,8 +157,8 @@ class FeedbackController:
         return command
 
     def _decide(self, step: int, y1: float, y2: float) -> ForceCommand:
-        if self._pending is not None and step >= self._pending[0]:
-            self._switch(*self._pending[1])
+        while self._pending and step >= self._pending[0][0]:
+            self._switch(*self._pending.pop(0)[1])
         if not (math.isfinite(y1) and math.isfinite(y2)):
             self.rejected_samples += 1
             return self._zero(step, ForceSource.REJECTED_INPUT)

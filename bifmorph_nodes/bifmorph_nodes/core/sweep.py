@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .controller import DEFAULT_GAINS_LEAD
 from .criticality import DEFAULT_BETA, DEFAULT_FORCE_LIMIT, DEFAULT_GAMMA
 from .feedback import FeedbackLaw
 from .onset import (
@@ -1027,12 +1028,15 @@ def _normal_cdf(z: float) -> float:
 
 
 def run_sweep(scheduler: SweepScheduler, simulation, *, max_time: float,
-              b_values=None) -> list[Event]:
+              b_values=None, gains_lead: int = DEFAULT_GAINS_LEAD) -> list[Event]:
     """Drive ``scheduler`` against a :class:`.loop_simulation.SampledLoopSimulation`.
 
-    Each sample is shown to the scheduler before the controller answers it;
-    gains it commands take effect from the next sample (one sample of
-    command transport, as over ROS in lockstep).
+    The same semantics as the node set in lockstep: each sample is shown to
+    the scheduler before the controller answers it; gains decided on sample
+    k answer the samples from k + 1 + ``gains_lead`` on, and the samples
+    before that (answered with the old gains) are shown only if ``|w|``
+    reaches the amplitude limit (the scheduler node's rule), so this path and
+    the nodes give the same points.
 
     Parameters
     ----------
@@ -1042,6 +1046,9 @@ def run_sweep(scheduler: SweepScheduler, simulation, *, max_time: float,
         Simulated time after which the run stops even if the sweep has not finished.
     b_values : sequence of float, optional
         Passed to :meth:`SweepScheduler.start`.
+    gains_lead : int
+        Samples between a decision and the first sample its gains answer (the
+        scheduler node's ``gains_lead``).
 
     Returns
     -------
@@ -1049,20 +1056,30 @@ def run_sweep(scheduler: SweepScheduler, simulation, *, max_time: float,
         Every event, in order.
     """
     require_positive("max_time", max_time)
+    require_int("gains_lead", gains_lead, minimum=0)
     log: list[Event] = []
-    pending = scheduler.start(b_values)
+    start_step = simulation.step_count
+    # decided on the first sample, as by the node's autostart
+    scheduled = [(start_step + 1 + gains_lead, scheduler.start(b_values))]
+    log.extend(scheduled[0][1])
+    active_from = start_step + 1 + gains_lead
     end = simulation.time + max_time
     while True:
+        step = simulation.step_count
         y1, y2 = simulation.read()
-        events = scheduler.on_sample(simulation.step_count, simulation.time, y1, y2)
-        due, pending = pending, events
-        for event in due:
-            if isinstance(event, GainsCommand):
-                simulation.set_gains(event.law(), enabled=event.enabled,
-                                     kick_force=event.kick_force,
-                                     kick_samples=event.kick_samples)
-        log.extend(due)
+        while scheduled and scheduled[0][0] <= step:
+            for event in scheduled.pop(0)[1]:
+                if isinstance(event, GainsCommand):
+                    simulation.set_gains(event.law(), enabled=event.enabled,
+                                         kick_force=event.kick_force,
+                                         kick_samples=event.kick_samples)
+        events = []
+        if step >= active_from or abs(y1) >= scheduler.config.amplitude_limit:
+            events = scheduler.on_sample(step, simulation.time, y1, y2)
+        log.extend(events)
+        if any(isinstance(event, GainsCommand) for event in events):
+            active_from = step + 1 + gains_lead
+            scheduled.append((active_from, events))
         if scheduler.phase in ("done", "aborted") or simulation.time >= end:
-            log.extend(pending)
             return log
         simulation.advance(y1, y2)
