@@ -26,6 +26,7 @@ MESSAGE_FIELDS = {
                      'sensor_location', 'control_period'],
     'FeedbackGains': ['header', 'sequence', 'a', 'b', 'beta', 'gamma', 'force_limit',
                       'enabled', 'kick_force', 'kick_samples', 'apply_from_step'],
+    'LoopLease': ['header', 'answer_before', 'gains_sequence'],
     'ActuatorCommand': ['header', 'step', 'force', 'requested_force', 'saturated', 'a', 'b',
                         'beta', 'gamma', 'gains_sequence', 'law'],
     'PlantStatus': ['header', 'state', 'step', 'sim_time', 'mode', 'late_commands',
@@ -66,6 +67,7 @@ CONSTANTS = {
                         'PHASE_ABORTED': 6},
     'BoundaryPoint': {'KIND_HOPF': 0, 'KIND_PITCHFORK': 1, 'KIND_FOLD': 2},
     'DamageEstimate': {'METHOD_MODEL_BASED': 0, 'METHOD_MODEL_LESS': 1},
+    'LoopLease': {'UNLIMITED': 2 ** 64 - 1},
 }
 
 

@@ -147,6 +147,7 @@ class SchedulerNode(Node):
         self._lease_pub = self.create_publisher(LoopLease, topics.LEASE, topics.LATCHED_QOS)
         self._lockstep = True  # until the plant says it runs in real time
         self._leased_at = None  # the sample the last lease was granted on
+        self._lease_bound = 0  # the controller may have answered every sample before it
         # nothing may be answered before sample 0 is analysed (a controller that
         # waits for the lease then starts the same way whenever this node came up)
         self._publish_lease(0)
@@ -181,7 +182,7 @@ class SchedulerNode(Node):
         if self._scheduler.phase not in _IDLE_PHASES:
             status = self._scheduler.status()
             response.success = False
-            response.message = (f"a sweep is running ({status.phase} at b = {status.b:g}, "
+            response.message = (f"a sweep is running ({status.phase} at b = {status.b}, "
                                 f"{status.points} points so far): call {topics.STOP_SWEEP} "
                                 f"first, or {topics.RESET_SWEEP} to also forget its points")
             return response
@@ -255,8 +256,8 @@ class SchedulerNode(Node):
         """Clear the controller up to the first step a decision on ``step`` can change."""
         lead = self._cfg["gains_lead"]
         if self._leased_at is None or not 0 <= step - self._leased_at < max(1, (lead + 1) // 2):
-            self._leased_at = step
-            self._publish_lease(step + 1 + lead)
+            self._leased_at, self._lease_bound = step, step + 1 + lead
+            self._publish_lease(self._lease_bound)
 
     def _publish_lease(self, answer_before: int) -> None:
         msg = LoopLease(answer_before=answer_before, gains_sequence=self._sequence)
@@ -327,7 +328,8 @@ class SchedulerNode(Node):
 
     def _send_gains(self, command: GainsCommand) -> None:
         self._sequence += 1
-        from_step = self._step + 1 + self._cfg["gains_lead"]
+        # never before the lease's bound (the lead may have been lowered since)
+        from_step = max(self._step + 1 + self._cfg["gains_lead"], self._lease_bound)
         # lockstep: the lease makes the controller switch exactly there; real time:
         # held until a command carrying this sequence shows where it did
         self._active_from = from_step if self._lockstep else None

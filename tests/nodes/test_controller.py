@@ -10,7 +10,7 @@ import math
 
 from rclpy.serialization import serialize_message
 
-from bifmorph_msgs.msg import ActuatorCommand, FeedbackGains, SensorSample
+from bifmorph_msgs.msg import ActuatorCommand, FeedbackGains, LoopLease, SensorSample
 from bifmorph_nodes import topics
 
 from .node_probe import assert_rejected, assert_start_up_refused
@@ -101,6 +101,48 @@ def test_controller_parameters_messages_limits_and_sigint(node_process, probe):
     assert controller.running
     assert controller.interrupt(timeout=2.0) == 0
     assert "controller stopping: 1 malformed and 3 non-finite samples" in controller.log()
+
+
+def test_controller_answers_only_inside_the_lease_and_without_it_once_its_writer_left(
+        node_process, probe):
+    controller = node_process("controller", params={"a": A, "wait_for_lease": True})
+    controller.wait_for_graph("controller", publishers=[topics.COMMAND],
+                              subscribers=[topics.SENSOR, topics.GAINS, topics.LEASE])
+    commands = probe.collect(ActuatorCommand, topics.COMMAND, topics.LOOP_QOS)
+    samples = probe.publisher(SensorSample, topics.SENSOR, topics.LOOP_QOS)
+    leases = probe.publisher(LoopLease, topics.LEASE, topics.LATCHED_QOS)
+    gains = probe.publisher(FeedbackGains, topics.GAINS, topics.LATCHED_QOS)
+    probe.wait_for_subscribers(samples)
+    probe.wait_for_subscribers(leases)
+
+    samples.publish(sample(0, 0.01))
+    probe.spin_for(0.5)
+    assert not commands  # waits for the first lease
+    leases.publish(LoopLease(answer_before=2, gains_sequence=0))
+    assert probe.spin_until(lambda: [c.step for c in commands] == [0])
+    samples.publish(sample(1, 0.01))
+    samples.publish(sample(2, 0.01))  # past the bound: held
+    assert probe.spin_until(lambda: len(commands) == 2)
+    probe.spin_for(0.5)
+    assert [c.step for c in commands] == [0, 1]
+    # the bound moves, but the gains it names are not here yet
+    leases.publish(LoopLease(answer_before=10, gains_sequence=1))
+    probe.spin_for(0.5)
+    assert len(commands) == 2
+    gains.publish(FeedbackGains(sequence=1, a=-20.0, enabled=True, apply_from_step=2))
+    assert probe.spin_until(lambda: len(commands) == 3)
+    assert (commands[2].step, commands[2].force, commands[2].gains_sequence) == (
+        2, -20.0 * 0.01, 1)
+    # the lease's writer is gone (a scheduler that died): every sample is answered
+    samples.publish(sample(10, 0.01))
+    probe.spin_for(0.5)
+    assert len(commands) == 3
+    probe.node.destroy_publisher(leases)
+    assert probe.spin_until(lambda: len(commands) == 4)
+    assert commands[3].step == 10
+    assert probe.spin_until(lambda: "the scheduler's lease writer left the graph: answering "
+                            "every sample with the last gains" in controller.log())
+    assert controller.interrupt(timeout=2.0) == 0
 
 
 def test_controller_refuses_bad_start_up_parameters(ros_domain_id):

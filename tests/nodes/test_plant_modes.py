@@ -81,4 +81,10 @@ def test_damage_scenario_service_swaps_the_panel_and_rejects_bad_regions(node_pr
     response = probe.call(SetDamageScenario, topics.SET_DAMAGE_SCENARIO, moved)
     assert not response.success and "x_s (sensor_location) must lie in (0, 1), got 1.2" in \
         response.message
+    # the fields a request leaves unset keep their values (x_s, x_a stay 0.5)
+    healthy = SetDamageScenario.Request(scenario="healthy")
+    response = probe.call(SetDamageScenario, topics.SET_DAMAGE_SCENARIO, healthy)
+    assert response.success, response.message
+    assert response.message == "scenario 'healthy': damage none"
+    assert probe.spin_until(lambda: statuses[-1].scenario == "healthy")
     assert plant.interrupt() == 0

@@ -2,7 +2,9 @@
 
 The sweep is driven with hand-built ``sensor/sample`` messages, so the test
 knows the first sample over ``amplitude_limit`` and checks that the
-feedback is cut (FeedbackGains ``enabled=false``) exactly after it.
+feedback is cut (FeedbackGains ``enabled=false``) exactly after it, that
+the lease clears the controller up to the step a decision on the newest
+sample could change, and that the services say what they did.
 """
 from __future__ import annotations
 
@@ -10,7 +12,8 @@ import math
 
 from rclpy.parameter import Parameter
 
-from bifmorph_msgs.msg import FeedbackGains, SchedulerStatus, SensorSample
+from bifmorph_msgs.msg import FeedbackGains, LoopLease, SchedulerStatus, SensorSample
+from bifmorph_msgs.srv import StartSweep, StopSweep
 from bifmorph_nodes import topics
 
 from .node_probe import assert_rejected, assert_start_up_refused
@@ -34,6 +37,14 @@ def test_scheduler_parameters_amplitude_cut_and_sigint(node_process, probe):
     gains = probe.collect(FeedbackGains, topics.GAINS, topics.LATCHED_QOS)
     statuses = probe.collect(SchedulerStatus, topics.SCHEDULER_STATUS, topics.LATCHED_QOS)
     samples = probe.publisher(SensorSample, topics.SENSOR, topics.LOOP_QOS)
+    leases = probe.collect(LoopLease, topics.LEASE, topics.LATCHED_QOS)
+    # nothing may be answered before the scheduler has seen sample 0
+    assert probe.spin_until(lambda: leases)
+    assert (leases[0].answer_before, leases[0].gains_sequence) == (0, 0)
+    # stop with no sweep running says so (the .srv: true only when one was stopped)
+    stopped = probe.call(StopSweep, topics.STOP_SWEEP, StopSweep.Request())
+    assert not stopped.success
+    assert stopped.message == "no sweep is running (phase idle): nothing to stop"
 
     empty = Parameter("b_values", Parameter.Type.DOUBLE_ARRAY, [])
     assert_rejected(probe.set_parameters("scheduler", empty)[0], "b_values must not be empty")
@@ -55,6 +66,15 @@ def test_scheduler_parameters_amplitude_cut_and_sigint(node_process, probe):
     samples.publish(sample(0, 1e-4))  # autostart: the first probe's gains
     assert probe.spin_until(lambda: gains)
     assert gains[0].enabled and gains[0].b == 0.0 and gains[0].kick_samples > 0
+    assert gains[0].apply_from_step == 1  # decided on sample 0 (gains_lead 0)
+    # gains_lead 0: every sample the scheduler has analysed clears exactly the next one
+    assert probe.spin_until(lambda: leases[-1].answer_before == 1)
+    assert leases[-1].gains_sequence == gains[0].sequence
+    # a start during the sweep is refused, and says how to stop it
+    refused = probe.call(StartSweep, topics.START_SWEEP, StartSweep.Request())
+    assert not refused.success
+    assert refused.message.startswith("a sweep is running (")
+    assert f"call {topics.STOP_SWEEP} first" in refused.message
     for step, w in enumerate([1e-4, -0.2, 0.29, -0.299], start=1):
         samples.publish(sample(step, w))
     over = 5
@@ -68,6 +88,16 @@ def test_scheduler_parameters_amplitude_cut_and_sigint(node_process, probe):
     assert gains[1].sequence == gains[0].sequence + 1
     assert probe.spin_until(
         lambda: "|w| = 0.31 reached the limit 0.3: feedback cut" in scheduler.log())
+    assert probe.spin_until(lambda: leases[-1].answer_before == over + 2)
+    assert leases[-1].gains_sequence == gains[1].sequence
+    stopped = probe.call(StopSweep, topics.STOP_SWEEP, StopSweep.Request())
+    assert (stopped.success, stopped.message) == (
+        False, "no sweep is running (phase aborted): nothing to stop")
+    # a finished sweep may be started again
+    started = probe.call(StartSweep, topics.START_SWEEP, StartSweep.Request())
+    assert started.success and started.message == "sweep started over b = [0.0]"
+    stopped = probe.call(StopSweep, topics.STOP_SWEEP, StopSweep.Request())
+    assert stopped.success and stopped.message.startswith("sweep stopped in phase ")
 
     assert scheduler.running
     assert scheduler.interrupt(timeout=2.0) == 0
