@@ -6,10 +6,11 @@ change, at start-up or at run time, is validated by building the node's
 frozen core configuration from the candidate values: the core validators
 produce the message (naming the parameter, the value and what is allowed),
 a rejected change leaves the node running with its old values. The
-descriptor's range is the one the configuration accepts: an end of
-``low``/``high`` that the core refuses (an open interval, e.g. a period
-> 0) is advertised as the nearest value inside it, so ``ros2 param
-describe`` never offers a bound that a set then rejects.
+descriptor's range is the one the configuration accepts: a ROS range is
+closed, so when the core refuses an end of ``low``/``high`` (an open
+interval, e.g. a period > 0) the interval goes into the descriptor's
+constraints as text instead, and a set there gets the core's message.
+``ros2 param describe`` never offers a bound that a set then rejects.
 """
 from __future__ import annotations
 
@@ -74,14 +75,13 @@ class ParameterSpec:
         if self.numeric and (self.low is not None or self.high is not None):
             low = -math.inf if self.low is None else self.low
             high = math.inf if self.high is None else self.high
-            constraints += [f"> {low:g}"] * low_open + [f"< {high:g}"] * high_open
-            if isinstance(self.default, int):
-                low, high = low + low_open, high - high_open
+            if low_open or high_open:  # not a ROS range: said in words, checked by the core
+                left, right = ("(" if low_open else "["), (")" if high_open else "]")
+                constraints.append(f"in {left}{low:g}, {high:g}{right}")
+            elif isinstance(self.default, int):
                 descriptor.integer_range = [IntegerRange(
                     from_value=int(max(low, -2 ** 62)), to_value=int(min(high, 2 ** 62)), step=1)]
             else:
-                low = math.nextafter(low, math.inf) if low_open else low
-                high = math.nextafter(high, -math.inf) if high_open else high
                 descriptor.floating_point_range = [FloatingPointRange(
                     from_value=float(low), to_value=float(high), step=0.0)]
         descriptor.additional_constraints = "; ".join(constraints)

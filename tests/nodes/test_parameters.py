@@ -47,15 +47,17 @@ def test_the_ends_of_every_advertised_range_are_accepted(ros_context, node_class
         node.destroy_node()
 
 
-def test_an_end_the_validation_excludes_is_advertised_just_inside(ros_context):
+def test_an_end_the_validation_excludes_is_said_in_words_not_advertised(ros_context):
     node = ControllerNode()
     try:
-        # displacement_limit lies in (0, inf]: the descriptor starts just above 0
+        # displacement_limit lies in (0, inf]: no closed ROS range, the interval in words,
+        # and a set at 0 gets the core's message
         descriptor = node.describe_parameter("displacement_limit")
-        assert descriptor.floating_point_range[0].from_value == math.nextafter(0.0, 1.0)
-        assert "> 0" in descriptor.additional_constraints
+        assert not descriptor.floating_point_range
+        assert "in (0, inf]" in descriptor.additional_constraints
         refused = node.set_parameters([Parameter("displacement_limit", value=0.0)])[0]
         assert not refused.successful
+        assert refused.reason == "displacement_limit must lie in (0, inf], got 0"
         # cubic_output in {0, 1}: both ends allowed, and advertised
         (outputs,) = node.describe_parameter("cubic_output").integer_range
         assert (outputs.from_value, outputs.to_value) == (0, 1)
