@@ -46,7 +46,7 @@ def test_controller_parameters_messages_limits_and_sigint(node_process, probe):
     assert_rejected(probe.set_one("controller", "a", math.nan), "a must be finite, got nan")
     assert_rejected(probe.set_one("controller", "b", math.inf), "b must be finite, got inf")
     assert_rejected(probe.set_one("controller", "force_limit", -1.0),
-                    "force_limit", "-1", "0.0")
+                    "force_limit must be > 0 (inf for no limit), got -1.0")
     assert_rejected(probe.set_one("controller", "displacement_limit", 0.0),
                     "displacement_limit must lie in (0, inf], got 0")
     assert_rejected(probe.set_one("controller", "displacement_limit", math.nan),
