@@ -22,9 +22,9 @@ from bifmorph_nodes.launcher import config_path
 
 PERIOD = 0.001
 B_VALUES = [0.0]
-#: Wall seconds the slowed scheduler sleeps per sample: 4x the time a sample of the
-#: loop takes when the scheduler keeps up (~4000 steps/s), so it lags all the time.
-SCHEDULER_DELAY = 0.001
+#: Wall seconds the slowed scheduler sleeps per sample: twice the time a sample of
+#: the loop takes when the scheduler keeps up (~4000 steps/s), so it lags all the time.
+SCHEDULER_DELAY = 0.0005
 SLOW_SCHEDULER = f"""
 import time
 from bifmorph_nodes import scheduler_node
@@ -39,6 +39,10 @@ class SlowScheduler(scheduler_node.SchedulerNode):
 
 raise SystemExit(run_node(SlowScheduler))
 """
+#: The plant's SAFE state after its command timeout is the answer to a loop that
+#: stalls in wall time, by design not deterministic: on a machine this loaded
+#: (load 20 on 2 cores) the normal run stalled over 1 s now and then.
+COMMAND_TIMEOUT = 30.0
 POINT_FIELDS = ("b", "a", "a_lower", "a_upper", "frequency", "amplitude", "subcritical",
                 "confirmed")
 
@@ -49,18 +53,21 @@ def interrogate(node_process, probe, points: list, statuses: list, slow: bool):
     """One run of the loop: its boundary points (tuples of ``POINT_FIELDS``), scheduler log."""
     first_point, first_status = len(points), len(statuses)
     defaults = config_path("bifmorph.yaml")
+    # node-qualified: a bare -p loses against the node's own section of the file
+    sweep = {"scheduler:b_values": B_VALUES}
     scheduler = node_process(sys.executable, arguments=["-c", SLOW_SCHEDULER],
-                             params_file=defaults, params={"b_values": B_VALUES}) if slow \
-        else node_process("scheduler", params_file=defaults, params={"b_values": B_VALUES})
+                             params_file=defaults, params=sweep) if slow \
+        else node_process("scheduler", params_file=defaults, params=sweep)
     # a controller that waits for the first lease starts the same way whenever the
     # scheduler came up
     controller = node_process("controller", params_file=defaults,
-                              params={"wait_for_lease": True})
-    plant = node_process("plant", params_file=defaults, params={"control_period": PERIOD})
-    done = (SchedulerStatus.PHASE_DONE, SchedulerStatus.PHASE_ABORTED)
-    assert probe.spin_until(lambda: any(s.phase in done for s in statuses[first_status:]),
-                            timeout=240.0), scheduler.log()[-3000:]
-    probe.spin_for(0.5)  # the last point in flight
+                              params={"controller:wait_for_lease": True})
+    plant = node_process("plant", params_file=defaults, params={
+        "plant:control_period": PERIOD, "plant:command_timeout": COMMAND_TIMEOUT})
+    assert probe.spin_until(lambda: len(points) - first_point == len(B_VALUES) or any(
+        s.phase == SchedulerStatus.PHASE_ABORTED for s in statuses[first_status:]),
+        timeout=240.0), scheduler.log()[-3000:]
+    assert "plant fault" not in scheduler.log()
     for process in (plant, controller, scheduler):
         assert process.interrupt() == 0
     return ([tuple(getattr(p, name) for name in POINT_FIELDS) for p in points[first_point:]],
