@@ -107,7 +107,8 @@ def test_controller_answers_only_inside_the_lease_and_without_it_once_its_writer
         node_process, probe):
     controller = node_process("controller", params={"a": A, "wait_for_lease": True})
     controller.wait_for_graph("controller", publishers=[topics.COMMAND],
-                              subscribers=[topics.SENSOR, topics.GAINS, topics.LEASE])
+                              subscribers=[topics.SENSOR, topics.GAINS, topics.LEASE],
+                              timeout=60.0)
     commands = probe.collect(ActuatorCommand, topics.COMMAND, topics.LOOP_QOS)
     samples = probe.publisher(SensorSample, topics.SENSOR, topics.LOOP_QOS)
     leases = probe.publisher(LoopLease, topics.LEASE, topics.LATCHED_QOS)
@@ -142,7 +143,7 @@ def test_controller_answers_only_inside_the_lease_and_without_it_once_its_writer
     assert commands[3].step == 10
     assert probe.spin_until(lambda: "the scheduler's lease writer left the graph: answering "
                             "every sample with the last gains" in controller.log())
-    assert controller.interrupt(timeout=2.0) == 0
+    assert controller.interrupt(timeout=10.0) == 0
 
 
 def test_controller_refuses_bad_start_up_parameters(ros_domain_id):

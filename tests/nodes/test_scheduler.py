@@ -20,6 +20,9 @@ from .node_probe import assert_rejected, assert_start_up_refused
 
 H = 0.001
 LIMIT = 0.3
+#: Wall seconds for the scheduler to come up: its imports took 27-40 s on two
+#: cores at load 25.
+STARTUP_TIMEOUT = 60.0
 
 
 def sample(step: int, w: float) -> SensorSample:
@@ -33,7 +36,8 @@ def test_scheduler_parameters_amplitude_cut_and_sigint(node_process, probe):
     scheduler.wait_for_graph(
         "scheduler", publishers=[topics.GAINS, topics.BOUNDARY, topics.SCHEDULER_STATUS],
         subscribers=[topics.SENSOR, topics.PLANT_STATUS],
-        services=[topics.START_SWEEP, topics.STOP_SWEEP, topics.RESET_SWEEP])
+        services=[topics.START_SWEEP, topics.STOP_SWEEP, topics.RESET_SWEEP],
+        timeout=STARTUP_TIMEOUT)
     gains = probe.collect(FeedbackGains, topics.GAINS, topics.LATCHED_QOS)
     statuses = probe.collect(SchedulerStatus, topics.SCHEDULER_STATUS, topics.LATCHED_QOS)
     samples = probe.publisher(SensorSample, topics.SENSOR, topics.LOOP_QOS)
@@ -100,7 +104,7 @@ def test_scheduler_parameters_amplitude_cut_and_sigint(node_process, probe):
     assert stopped.success and stopped.message.startswith("sweep stopped in phase ")
 
     assert scheduler.running
-    assert scheduler.interrupt(timeout=2.0) == 0
+    assert scheduler.interrupt(timeout=10.0) == 0
 
 
 def test_scheduler_refuses_bad_start_up_parameters(ros_domain_id):
