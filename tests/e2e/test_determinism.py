@@ -69,7 +69,7 @@ def interrogate(node_process, probe, points: list, statuses: list, slow: bool):
         timeout=240.0), scheduler.log()[-3000:]
     assert "plant fault" not in scheduler.log()
     for process in (plant, controller, scheduler):
-        assert process.interrupt() == 0
+        assert process.interrupt(timeout=15.0) == 0
     return ([tuple(getattr(p, name) for name in POINT_FIELDS) for p in points[first_point:]],
             scheduler.log())
 
