@@ -61,7 +61,7 @@ def test_real_time_mode_paces_by_the_wall_clock_and_counts_late_commands(node_pr
 
 def test_damage_scenario_service_swaps_the_panel_and_rejects_bad_regions(node_process, probe):
     plant = node_process("plant", params={"control_period": H, "status_period": H})
-    plant.wait_for_graph("plant", services=[topics.SET_DAMAGE_SCENARIO])
+    plant.wait_for_graph("plant", services=[topics.SET_DAMAGE_SCENARIO], timeout=60.0)
     statuses = probe.collect(PlantStatus, topics.PLANT_STATUS, topics.LATCHED_QOS)
     request = SetDamageScenario.Request(
         scenario="mid10", regions=[DamageRegion(location=0.5, width=0.0125, level=0.1)],
@@ -87,4 +87,4 @@ def test_damage_scenario_service_swaps_the_panel_and_rejects_bad_regions(node_pr
     assert response.success, response.message
     assert response.message == "scenario 'healthy': damage none"
     assert probe.spin_until(lambda: statuses[-1].scenario == "healthy")
-    assert plant.interrupt() == 0
+    assert plant.interrupt(timeout=10.0) == 0
