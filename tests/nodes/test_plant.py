@@ -51,11 +51,13 @@ def test_plant_parameters_stale_and_non_finite_commands_and_sigint(node_process,
     for name, value, fragments in [
         ("flow_velocity", -1.0, ["flow_velocity", "-1.0", "0.0"]),
         ("mass_ratio", -0.01, ["mass_ratio", "-0.01", "0.0"]),
-        ("sensor_location", 1.5, ["sensor_location", "1.5", "1.0"]),
+        # (0, 1) is open at both ends: no ROS range, the core's message
+        ("sensor_location", 1.5, ["x_s (sensor_location) must lie in (0, 1), got 1.5"]),
         ("actuator_location", 0.0, ["x_a (actuator_location) must lie in (0, 1), got 0"]),
         ("sensor_location", 1.0, ["x_s (sensor_location) must lie in (0, 1), got 1"]),
         ("hard_displacement_limit", 0.0, ["hard_displacement_limit must lie in (0,", "got 0"]),
-        ("hard_displacement_limit", -1.0, ["hard_displacement_limit", "-1.0"]),
+        ("hard_displacement_limit", -1.0,
+         ["hard_displacement_limit must lie in (0, inf], got -1"]),
         ("command_timeout", 0.0, ["command_timeout must lie in (0,", "got 0"]),
         ("damage_levels", [0.1], ["damage_locations[0] = 0, damage_widths[0] = 0.0125, "
                                   "damage_levels[0] = 0.1): damage location must lie in "
