@@ -147,10 +147,11 @@ class SchedulerNode(Node):
         self._lease_pub = self.create_publisher(LoopLease, topics.LEASE, topics.LATCHED_QOS)
         self._lockstep = True  # until the plant says it runs in real time
         self._leased_at = None  # the sample the last lease was granted on
+        # the first lease goes out with the first sample analysed: a controller that
+        # waits for it (wait_for_lease) starts the same way whenever this node came
+        # up; one that does not runs free until then (a bound of 0 published here
+        # would stall it while this node's sample subscription has not matched)
         self._lease_bound = 0  # the controller may have answered every sample before it
-        # nothing may be answered before sample 0 is analysed (a controller that
-        # waits for the lease then starts the same way whenever this node came up)
-        self._publish_lease(0)
         self.create_subscription(SensorSample, topics.SENSOR, self._on_sample, topics.LOOP_QOS)
         self.create_subscription(ActuatorCommand, topics.COMMAND, self._on_command,
                                  topics.LOOP_QOS)

@@ -42,9 +42,6 @@ def test_scheduler_parameters_amplitude_cut_and_sigint(node_process, probe):
     statuses = probe.collect(SchedulerStatus, topics.SCHEDULER_STATUS, topics.LATCHED_QOS)
     samples = probe.publisher(SensorSample, topics.SENSOR, topics.LOOP_QOS)
     leases = probe.collect(LoopLease, topics.LEASE, topics.LATCHED_QOS)
-    # nothing may be answered before the scheduler has seen sample 0
-    assert probe.spin_until(lambda: leases)
-    assert (leases[0].answer_before, leases[0].gains_sequence) == (0, 0)
     # stop with no sweep running says so (the .srv: true only when one was stopped)
     stopped = probe.call(StopSweep, topics.STOP_SWEEP, StopSweep.Request())
     assert not stopped.success
@@ -72,7 +69,8 @@ def test_scheduler_parameters_amplitude_cut_and_sigint(node_process, probe):
     assert gains[0].enabled and gains[0].b == 0.0 and gains[0].kick_samples > 0
     assert gains[0].apply_from_step == 1  # decided on sample 0 (gains_lead 0)
     # gains_lead 0: every sample the scheduler has analysed clears exactly the next one
-    assert probe.spin_until(lambda: leases[-1].answer_before == 1)
+    assert probe.spin_until(lambda: leases and leases[-1].answer_before == 1)
+    assert leases[0].answer_before == 1  # the first lease: with the first sample
     assert leases[-1].gains_sequence == gains[0].sequence
     # a start during the sweep is refused, and says how to stop it
     refused = probe.call(StartSweep, topics.START_SWEEP, StartSweep.Request())
