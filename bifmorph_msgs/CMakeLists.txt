@@ -10,6 +10,7 @@ set(msg_files
   "msg/SensorSample.msg"
   "msg/SensorTrace.msg"
   "msg/FeedbackGains.msg"
+  "msg/LoopLease.msg"
   "msg/ActuatorCommand.msg"
   "msg/PlantStatus.msg"
   "msg/DeflectionShape.msg"
