@@ -29,6 +29,7 @@ from . import topics
 from .conversions import gains_to_msg, measured_point_to_msg
 from .core.feedback import FeedbackLaw
 from .core.sweep import (
+    DEFAULT_KICK_DURATION,
     PHASES,
     BoundaryFound,
     GainsCommand,
@@ -36,8 +37,9 @@ from .core.sweep import (
     Progress,
     SweepConfig,
     SweepScheduler,
+    sampled_sweep_config,
 )
-from .core.validation import BifmorphError, ParameterError, require_int, require_positive
+from .core.validation import BifmorphError, ParameterError, require_int
 from .node_main import run_node
 from .parameters import ParameterSpec, ParameterTable
 
@@ -83,8 +85,9 @@ SWEEP_FIELDS = (
 )
 PARAMETERS = tuple(ParameterSpec(name, default, description)
                    for name, default, description in SWEEP_FIELDS) + (
-    ParameterSpec("kick_duration", 0.01, "probe kick duration (tau; rounded to whole samples "
-                  "of the plant's h, so the kick's impulse does not depend on h)", low=0.0),
+    ParameterSpec("kick_duration", DEFAULT_KICK_DURATION, "probe kick duration (tau; rounded "
+                  "to whole samples of the plant's h, so the kick's impulse does not depend "
+                  "on h)", low=0.0),
     ParameterSpec("autostart", True, "start the sweep at the first sensor sample"),
     ParameterSpec("gains_lead", DEFAULT_GAINS_LEAD, "samples between a decision and the sample "
                   "the new gains apply to", low=0, high=100000),
@@ -96,10 +99,8 @@ _PHASE_CODES = {name: getattr(SchedulerStatus, f"PHASE_{name.upper()}") for name
 
 def sweep_config(values: dict, period: float = DEFAULT_PERIOD, **changes) -> SweepConfig:
     """The sweep's configuration for the plant's control period ``period``."""
-    kick_samples = max(1, round(require_positive("kick_duration", values["kick_duration"])
-                                / period))
     fields = {name: values[name] for name, _, _ in SWEEP_FIELDS}
-    return SweepConfig(**{**fields, "kick_samples": kick_samples, **changes})
+    return sampled_sweep_config(period, values["kick_duration"], **{**fields, **changes})
 
 
 def _config(values: dict) -> dict:

@@ -290,6 +290,25 @@ class SweepConfig:
         return math.copysign(1.0, self.a_step)
 
 
+#: Default length of a probe's kick (time units): the scheduler node's
+#: ``kick_duration``, DEFAULT_KICK_SAMPLES samples at the default h = 0.0005.
+DEFAULT_KICK_DURATION = 0.01
+
+
+def sampled_sweep_config(period: float, kick_duration: float = DEFAULT_KICK_DURATION,
+                         **fields) -> SweepConfig:
+    """The sweep's configuration for a plant with control period ``period``.
+
+    The kick lasts ``kick_duration`` rounded to whole samples (at least one),
+    so its impulse does not depend on ``h``; ``fields`` are the other
+    :class:`SweepConfig` fields. The scheduler node and ``bifmorph campaign``
+    both build their configuration here.
+    """
+    period = require_positive("period", period)
+    samples = max(1, round(require_positive("kick_duration", kick_duration) / period))
+    return SweepConfig(**{**fields, "kick_samples": samples})
+
+
 # -- events ------------------------------------------------------------------------------
 
 
