@@ -6,7 +6,8 @@ Runs, in order: the integrator against ``solve_ivp`` (:mod:`.integrator`),
 the closed loop over ROS against a bare ping-pong (:mod:`.ros_loop`), the
 time to a boundary point against the paper's ramp (:mod:`.time_to_boundary`),
 the recorder (:mod:`.recorder`), the monitor's cost (:mod:`.monitor`) and
-the 2-DOF identification against the Cramer-Rao bound (:mod:`.identification`).
+the 2-DOF identification against the Cramer-Rao bound (:mod:`.identification`) and
+campaign throughput, 2 Dask workers against 1 (:mod:`.campaign`).
 Prints the table and writes ``bench.json`` (with every detail) and
 ``bench.md`` to the output directory.
 A benchmark that fails becomes a row saying so; the others still run.
@@ -20,7 +21,7 @@ import sys
 import time
 import traceback
 
-from . import identification, integrator, monitor, recorder, ros_loop, time_to_boundary
+from . import campaign, identification, integrator, monitor, recorder, ros_loop, time_to_boundary
 from .report import Row, format_text, machine_info, write_report
 
 
@@ -85,6 +86,7 @@ BENCHES = {
     "monitor": (monitor.run, monitor.table_rows, monitor.format_table),
     "identification": (identification.run, identification.table_rows,
                        identification.format_table),
+    "campaign": (campaign.run, campaign.table_rows, campaign.format_table),
 }
 
 

@@ -23,13 +23,16 @@ from ..core.loop_simulation import SampledLoopSimulation
 from ..core.panel import PanelModel
 from ..core.stability import SampledLoop
 from ..core.sweep import BoundaryFound, Progress, SweepScheduler, run_sweep, sampled_sweep_config
-from ..core.validation import BifmorphError
+from ..core.validation import BifmorphError, ParameterError
 from .spec import BASE_PANEL, Scenario
 
 #: A point "agrees" with the prediction within this relative error (issue 14, item 9).
 AGREEMENT_TOLERANCE = 1e-3
 #: The detector's stand-in for a confidence outside (0, 1) (detector_node._on_point).
 FALLBACK_CONFIDENCE = 0.95
+#: Half-width of the prediction's starting bracket around a measured point, relative:
+#: 30 times the 0.1 % the sweep locates a point to.
+PREDICTION_BRACKET = 0.03
 #: Identifiers kept per worker process, one per control period.
 IDENTIFIER_CACHE = 4
 
@@ -49,13 +52,28 @@ def worker_identifier(period: float, b_grid: tuple[float, ...]) -> PanelDamageId
     return identifier
 
 
-def predicted_points(model: PanelModel, b_values, period: float) -> list[float | None]:
-    """Hopf ``a`` of ``model`` on the plant node's sampled loop at each ``b`` (None: none)."""
+def predicted_points(model: PanelModel, b_values, period: float,
+                     measured: dict | None = None) -> list[float | None]:
+    """Hopf ``a`` of ``model`` on the plant node's sampled loop at each ``b`` (None: none).
+
+    Where a point was measured at ``b`` (``measured[b]``), the solve starts
+    from a bracket of +-``PREDICTION_BRACKET`` around it, checked to be stable
+    at its near end and unstable at its far end (half the cost of the scan
+    from ``a = 0``); a bracket that fails the check falls back to the scan.
+    """
     loop = SampledLoop(period, hold="integrator")
+    measured = measured or {}
     out = []
     for b in b_values:
+        bracket = None
+        if b in measured:
+            bracket = (measured[b] * (1 - PREDICTION_BRACKET),
+                       measured[b] * (1 + PREDICTION_BRACKET))
         try:
-            out.append(hopf_point(model, b, loop).a)
+            try:
+                out.append(hopf_point(model, b, loop, a_bracket=bracket).a)
+            except ParameterError:  # the bracket does not straddle a crossing: scan
+                out.append(hopf_point(model, b, loop).a)
         except BifmorphError:
             out.append(None)
     return out
@@ -74,8 +92,8 @@ def run_scenario(scenario: Scenario, b_grid: tuple[float, ...], max_time: float)
     found = [e.point for e in events if isinstance(e, BoundaryFound)]
     failures = [e.message for e in events
                 if isinstance(e, Progress) and "no boundary point" in e.message]
-    predicted = dict(zip(scenario.b_values, predicted_points(model, scenario.b_values, period),
-                         strict=True))
+    predicted = dict(zip(scenario.b_values, predicted_points(
+        model, scenario.b_values, period, {p.b: p.a for p in found}), strict=True))
     points = [_point_record(p, predicted.get(p.b)) for p in found]
     estimate, estimate_error = None, None
     if found:

@@ -204,8 +204,8 @@ def _b_grid(grid) -> tuple[float, ...]:
     high = require_real("b_grid.high", grid.get("high", DEFAULT_B_GRID["high"]))
     step = require_positive("b_grid.step", grid.get("step", DEFAULT_B_GRID["step"]))
     count = (high - low) / step
-    if not high > low or abs(count - round(count)) > 1e-9:
-        raise ParameterError(f"b_grid must have high > low and (high - low) a whole number of "
+    if high < low or abs(count - round(count)) > 1e-9:
+        raise ParameterError(f"b_grid must have high >= low and (high - low) a whole number of "
                              f"steps, got low={low:g}, high={high:g}, step={step:g}")
     # rounded so that a value written in a spec (e.g. -2.5) compares equal
     return tuple(round(low + k * step, 12) for k in range(round(count) + 1))

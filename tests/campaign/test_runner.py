@@ -1,0 +1,49 @@
+"""A small real campaign: serial (interrupted, then resumed) and on 2 Dask workers agree."""
+from __future__ import annotations
+
+import pytest
+
+from bifmorph_nodes.campaign.runner import run_campaign
+from bifmorph_nodes.campaign.spec import load_spec
+from bifmorph_nodes.campaign.store import read_results
+from bifmorph_nodes.campaign.summary import summarize
+
+#: Two cheap scenarios (h = 0.001, b = 0): healthy with 0.1 % sensor noise, and
+#: 10 % on the station node; a one-value b grid keeps each worker's warm-up short.
+SPEC = {
+    "seed": 5, "b_grid": {"low": 0.0, "high": 0.0, "step": 0.5}, "max_time": 1500.0,
+    "groups": [{"scenarios": [
+        {"control_period": 0.001, "b_values": [0.0], "noise": 6.4e-5, "noise_seed": 3},
+        {"control_period": 0.001, "b_values": [0.0],
+         "damage": [{"location": 0.5, "width_sections": 1, "level": 0.1}]},
+    ]}],
+}
+
+def _without_cpu_time(records):
+    return [{k: v for k, v in r.items() if k != "cpu_time"} for r in records]
+
+
+@pytest.mark.timeout(600)
+def test_two_dask_workers_give_the_serial_results_and_a_resumed_run_skips(tmp_path):
+    spec = load_spec(SPEC)
+    first = run_campaign(spec, tmp_path / "serial", workers=0, progress=False, limit=1)
+    assert first["ran"] == 1
+    resumed = run_campaign(spec, tmp_path / "serial", workers=0, progress=False)
+    assert (resumed["ran"], resumed["skipped"]) == (1, 1)
+    run_campaign(spec, tmp_path / "dask", workers=2, progress=False)
+    _, serial = read_results(tmp_path / "serial" / "results.jsonl")
+    _, parallel = read_results(tmp_path / "dask" / "results.jsonl")
+    assert [r["index"] for r in serial] == [0, 1]
+    assert _without_cpu_time(parallel) == _without_cpu_time(serial)
+
+    # physics: both points found within 0.1 % of the sampled-loop prediction
+    # (issue 7); 10 % on the station node moves the point by ~-10 % (NOTES.md)
+    healthy, station = serial
+    for record in serial:
+        assert len(record["points"]) == 1 and record["points"][0]["agrees"]
+    shift = station["predicted"][0] / healthy["predicted"][0] - 1
+    assert shift == pytest.approx(-0.099, abs=0.01)
+    assert station["estimate"]["detected"] and not healthy["estimate"]["detected"]
+    summary = summarize(serial)
+    assert summary["points"]["found"]["rate"] == 1.0
+    assert summary["estimates"]["station_detection_rate"]["rate"] == 1.0
