@@ -23,7 +23,8 @@ def _without_cpu_time(records):
     return [{k: v for k, v in r.items() if k != "cpu_time"} for r in records]
 
 
-@pytest.mark.timeout(600)
+# the suite's 300 s default is for one process; this test starts three under load
+@pytest.mark.timeout(900)
 def test_two_dask_workers_give_the_serial_results_and_a_resumed_run_skips(tmp_path):
     spec = load_spec(SPEC)
     first = run_campaign(spec, tmp_path / "serial", workers=0, progress=False, limit=1)

@@ -80,7 +80,19 @@ def predicted_points(model: PanelModel, b_values, period: float,
 
 
 def run_scenario(scenario: Scenario, b_grid: tuple[float, ...], max_time: float) -> dict:
-    """Interrogate one scenario; returns its JSON-ready record (see README, Campaigns)."""
+    """Interrogate one scenario; returns its JSON-ready record (see README, Campaigns).
+
+    BLAS runs on one thread, as in a Dask worker (whose nanny sets
+    ``OPENBLAS_NUM_THREADS=1``): a threaded eigen solve may round differently,
+    and a serial run must give the parallel run's records.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _interrogate(scenario, b_grid, max_time)
+
+
+def _interrogate(scenario: Scenario, b_grid: tuple[float, ...], max_time: float) -> dict:
     started = time.process_time()
     period = scenario.control_period
     model = PanelModel(scenario.panel())
