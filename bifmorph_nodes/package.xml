@@ -35,6 +35,12 @@
   <!-- no rosdistro key yet: the pip form of a key (python3-<pip name>-pip) -->
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-rerun-sdk-pip</exec_depend>
+  <!-- bifmorph campaign: the Debian package names (rosdep keys not verified here);
+       pip: dask, distributed, tqdm, threadpoolctl, pinned in requirements.txt -->
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-threadpoolctl</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -25,6 +25,9 @@ IMPORT_KEYS = {
     "numpy": "python3-numpy", "scipy": "python3-scipy", "numba": "python3-numba",
     "matplotlib": "python3-matplotlib", "yaml": "python3-yaml", "psutil": "python3-psutil",
     "mcap_ros2": "mcap-ros2-support",
+    # Debian package names (bifmorph campaign)
+    "dask": "python3-dask", "distributed": "python3-distributed", "tqdm": "python3-tqdm",
+    "threadpoolctl": "python3-threadpoolctl",
     # no rosdistro key: pip form
     "mcap": "python3-mcap-pip", "rerun": "python3-rerun-sdk-pip",
 }
