@@ -80,13 +80,18 @@ class _Recorded:
         self.args, self.kwargs = args, kwargs
 
 
+class _IfCondition(_Recorded):
+    def evaluate(self, context):
+        return self.args[0].perform(context).lower() == "true"
+
+
 @pytest.fixture
 def launch_file(monkeypatch):
     """The launch file's module, loaded against recording stand-ins."""
     fakes = {
         "launch": {"LaunchDescription": _Recorded},
         "launch.actions": {"DeclareLaunchArgument": _Recorded, "OpaqueFunction": _Recorded},
-        "launch.conditions": {"IfCondition": _Recorded},
+        "launch.conditions": {"IfCondition": _IfCondition},
         "launch.substitutions": {"LaunchConfiguration": _Configuration},
         "launch_ros": {},
         "launch_ros.actions": {"Node": _Recorded},
@@ -99,13 +104,18 @@ def launch_file(monkeypatch):
     return module
 
 
-def test_launch_file_gives_every_node_the_scenario_file(launch_file):
-    nodes = launch_file._nodes({"scenario": "mid10"})
+@pytest.mark.parametrize("recorder", ["true", "false"])
+def test_launch_file_gives_every_node_the_scenario_file(launch_file, recorder):
+    nodes = launch_file._nodes({"scenario": "mid10", "recorder": recorder})
     assert [n.kwargs["name"] for n in nodes] == list(launch_file.NODE_SET)
     config = installed_config_dir()
+    files = [str(config / "bifmorph.yaml"), str(config / "scenario_mid10.yaml")]
     for node in nodes:
-        assert node.kwargs["parameters"] == [str(config / "bifmorph.yaml"),
-                                             str(config / "scenario_mid10.yaml")]
+        extra = node.kwargs["parameters"][len(files):]
+        assert node.kwargs["parameters"][:len(files)] == files
+        # the plant's sample 0 waits for the recorder when the launch starts one
+        waits = [{"wait_for_recorders": ["recorder" if recorder == "true" else ""]}]
+        assert extra == (waits if node.kwargs["name"] == "plant" else [])
 
 
 def test_launch_file_stops_on_an_unknown_scenario(launch_file):

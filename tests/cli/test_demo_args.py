@@ -75,7 +75,8 @@ def test_summary_lists_every_true_region():
                        {"location": 0.8, "width": 0.0125, "level": 0.15}],
              "estimates": {"model-based": {
                  "best_location": 0.31, "best_location_std": 0.01, "best_level": 0.2,
-                 "best_level_std": 0.02, "damage_detected": True, "summary": "s"}}}
+                 "best_level_std": 0.02, "damage_detected": True, "summary": "s"}},
+             "failed_estimates": {}}
     text = format_summary({"control_period": 0.001, "wall_time": 1.0,
                            "scenarios": {DAMAGE_RUN: entry}}, out=Path("o"))
     assert "20% at x=0.3 + 15% at x=0.8" in text
