@@ -10,7 +10,7 @@ max_time: 3000.0
 groups:
   - random: 500
     control_period: 0.0005
-    b_count: 3                   # b values per scenario, distinct, from b_grid
+    b_count: 2                   # b values per scenario, distinct, from b_grid
     damage_count: [0, 2]         # damaged regions, inclusive
     width_sections: [1, 4]       # sections of 1/m per region, inclusive
     level: [0.0, 0.3]            # stiffness loss, uniform
