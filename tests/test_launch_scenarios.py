@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from bifmorph_nodes.core.panel import DamageRegion
+from bifmorph_nodes.launcher import default_node_set
 from bifmorph_nodes.scenarios import (
     UnknownScenarioError,
     installed_config_dir,
@@ -132,3 +133,17 @@ def test_launcher_refuses_an_unknown_scenario_before_starting_anything(capsys):
         launcher.main(["--scenario", "bogus"])
     assert exit_.value.code == 2
     assert "--scenario: unknown scenario 'bogus'; valid: healthy, mid10" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("exclude, waits", [
+    (None, True),
+    (r"/rosout|/parameter_events|.*/plant/shape", True),
+    (r"/rosout|/parameter_events|.*/sensor/sample|.*/actuator/command", False),
+])
+def test_the_plant_waits_only_for_a_recorder_that_records_the_loop(exclude, waits):
+    """A recorder told to leave the loop's topics out never subscribes to them: a plant
+    waiting for it would wait forever (the end-to-end tests record without samples)."""
+    overrides = {} if exclude is None else {"recorder.exclude": exclude}
+    plant = next(spec for spec in default_node_set(overrides=overrides)
+                 if spec.executable == "plant")
+    assert ("wait_for_recorders" in plant.params) == waits

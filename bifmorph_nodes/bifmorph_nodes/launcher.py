@@ -28,6 +28,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from . import topics
+from .bag.selection import TopicSelection
 from .core.validation import ParameterError
 from .scenarios import HEALTHY, installed_config_dir, scenario_files
 from .testing import resolve_executable, ros_arguments
@@ -178,9 +180,23 @@ def default_node_set(*, scenario: str = HEALTHY, without=(), overrides: dict | N
                              f"{', '.join(NODE_SET)}")
         per_node.setdefault(node, {})[name] = value
     names = [name for name in NODE_SET if name not in without]
-    if "recorder" in names:  # the bag holds the run from sample 0
+    if "recorder" in names and _records_the_loop(per_node.get("recorder", {})):
+        # the bag holds the run from sample 0
         per_node["plant"] = {"wait_for_recorders": ["recorder"], **per_node.get("plant", {})}
     return [NodeSpec(name, list(files), per_node.get(name, {})) for name in names]
+
+
+def _records_the_loop(recorder: dict) -> bool:
+    """Whether a recorder with these parameters records every topic the plant gates on.
+
+    A recorder told to leave some of them out (e.g. the end-to-end tests' bags without
+    samples) never subscribes to them, so the plant must not wait for it.
+    """
+    defaults = TopicSelection()
+    selection = TopicSelection(recorder.get("include", defaults.include),
+                               recorder.get("exclude", defaults.exclude))
+    return all(selection.matches(topic if topic.startswith("/") else f"/{topic}")
+               for topic in topics.RECORDED_FROM_START)
 
 
 def _parse_override(text: str):

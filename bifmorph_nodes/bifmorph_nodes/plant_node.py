@@ -112,15 +112,6 @@ PARAMETERS = (
                   read_only=True),
 )
 
-#: Topics that carry data from sample 0 on: every recorder the plant waits for
-#: must be subscribed to each of them that has a publisher, and the plant's own
-#: publishers must have matched every subscriber the graph shows, before sample
-#: 0 goes out. Boundary points are kept for late joiners (BOUNDARY_QOS), the
-#: estimate comes after the first points, and the deflection shape is a
-#: monitoring stream that recordings often leave out.
-RECORDED_FROM_START = (topics.SENSOR, topics.COMMAND, topics.CLOCK, topics.PLANT_STATUS,
-                       topics.GAINS, topics.SCHEDULER_STATUS)
-
 
 def damage_from_lists(locations, widths, levels) -> tuple[DamageRegion, ...]:
     """Damage regions from three parallel parameter lists; level-0 entries are dropped."""
@@ -277,7 +268,7 @@ class PlantNode(Node):
         The controller: a matched subscriber of the samples and a matched
         publisher of the commands (else nobody answers, or the answer is lost).
         Each recorder of ``wait_for_recorders``: a subscription on every topic of
-        :data:`RECORDED_FROM_START` that has a publisher (else its bag misses the
+        :data:`topics.RECORDED_FROM_START` that has a publisher (else its bag misses the
         run's start). And every subscriber of the plant's own topics on the graph
         has matched its publisher (else it misses sample 0); a reader whose QoS
         cannot match the offer never will, and is not waited for.
@@ -289,7 +280,7 @@ class PlantNode(Node):
             missing.append(f"a controller (a matched subscriber of {topics.SENSOR} and "
                            f"publisher of {topics.COMMAND})")
         for name in self._cfg["wait_for_recorders"]:
-            absent = [topic for topic in RECORDED_FROM_START if self.count_publishers(topic)
+            absent = [topic for topic in topics.RECORDED_FROM_START if self.count_publishers(topic)
                       and name not in self._subscriber_names(topic)]
             if absent:
                 missing.append(f"recorder {name!r} on {', '.join(absent)}")

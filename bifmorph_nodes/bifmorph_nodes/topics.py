@@ -66,3 +66,12 @@ MONITOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+
+#: Topics that carry data from sample 0 on: every recorder the plant waits for
+#: must be subscribed to each of them that has a publisher, and the plant's own
+#: publishers must have matched every subscriber the graph shows, before sample
+#: 0 goes out. Boundary points are kept for late joiners (BOUNDARY_QOS), the
+#: estimate comes after the first points, and the deflection shape is a
+#: monitoring stream that recordings often leave out.
+RECORDED_FROM_START = (SENSOR, COMMAND, CLOCK, PLANT_STATUS,
+                       GAINS, SCHEDULER_STATUS)
