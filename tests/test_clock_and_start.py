@@ -95,7 +95,12 @@ def test_a_recorded_run_holds_every_step_in_order_on_the_sim_clock(node_process,
         process.interrupt(timeout=STOP_TIMEOUT)
     time.sleep(0.5)  # the last answer reaches the recorder
     assert recorder.interrupt(timeout=STOP_TIMEOUT) == 0, recorder.log()
-    assert re.search(r"finished: \d+ messages, 0 dropped", recorder.log()), recorder.log()
+    # nothing lost on the loop's topics; the latched depth-1 topics (statuses, the lease)
+    # keep only their newest message by design, so a loaded recorder may skip some there
+    finished = re.search(r"finished: \d+ messages, .*", recorder.log())
+    assert finished, recorder.log()
+    lossy = re.findall(r"(/[\w/]+) \d+ \(\d+ dropped\)", finished.group(0))
+    assert not {"/sensor/sample", "/actuator/command", "/clock"} & set(lossy), recorder.log()
 
     bag = tmp_path / "run"
     steps = loop_steps(bag)
