@@ -39,8 +39,8 @@ from ..core.validation import (
 #: The b grid (issue 14: b in [-4, 4]); steps of 0.5 so that the identifier's
 #: per-b cache of healthy quantities is shared by every scenario.
 DEFAULT_B_GRID = {"low": -4.0, "high": 4.0, "step": 0.5}
-#: b values per scenario: three fit the acceptance campaign (500 scenarios at
-#: h = 0.0005 and 200 at h = 0.001) into ~40 min on 2 cores (README, Campaigns).
+#: b values per scenario (the acceptance campaign uses 2 at h = 0.0005, this default at
+#: h = 0.001: 65 min on 2 cores, README, Campaigns).
 DEFAULT_B_COUNT = 3
 #: Simulated time allowed per scenario: a point takes ~100-300 time units.
 DEFAULT_MAX_TIME = 3000.0
