@@ -18,8 +18,8 @@ help:
 	@echo 'make test       set up, lint (ruff), run the tests (pytest tests)'
 	@echo 'make setup      create .venv, install requirements.txt, build ros_ws (incremental)'
 	@echo 'make lint       ruff check'
-	@echo 'make bench      python -m bifmorph_nodes.bench $$ARGS'
-	@echo 'make soak       python -m bifmorph_nodes.soak $$ARGS'
+	@echo 'make bench      python -m bifmorph_nodes.tools.bench $$ARGS'
+	@echo 'make soak       python -m bifmorph_nodes.tools.soak $$ARGS'
 	@echo 'make clean      remove ros_ws/build, ros_ws/install, ros_ws/log (keeps .venv)'
 	@echo 'make distclean  clean, and remove .venv'
 
@@ -36,10 +36,10 @@ demo: setup
 	@$(RUN) bifmorph demo $(ARGS)
 
 bench: setup
-	@$(RUN) python -m bifmorph_nodes.bench $(ARGS)
+	@$(RUN) python -m bifmorph_nodes.tools.bench $(ARGS)
 
 soak: setup
-	@$(RUN) python -m bifmorph_nodes.soak $(ARGS)
+	@$(RUN) python -m bifmorph_nodes.tools.soak $(ARGS)
 
 clean:
 	rm -rf $(ROOT)/ros_ws/build $(ROOT)/ros_ws/install $(ROOT)/ros_ws/log

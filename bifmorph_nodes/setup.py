@@ -14,13 +14,13 @@ PACKAGE_NAME = 'bifmorph_nodes'
 
 CONSOLE_SCRIPTS = [
     'bifmorph = bifmorph_nodes.cli:main',
-    'recorder = bifmorph_nodes.recorder_node:main',
-    'replay = bifmorph_nodes.replay_node:main',
-    'plant = bifmorph_nodes.plant_node:main',
-    'controller = bifmorph_nodes.controller_node:main',
-    'scheduler = bifmorph_nodes.scheduler_node:main',
-    'detector = bifmorph_nodes.detector_node:main',
-    'monitor = bifmorph_nodes.monitor_node:main',
+    'recorder = bifmorph_nodes.nodes.recorder:main',
+    'replay = bifmorph_nodes.nodes.replay:main',
+    'plant = bifmorph_nodes.nodes.plant:main',
+    'controller = bifmorph_nodes.nodes.controller:main',
+    'scheduler = bifmorph_nodes.nodes.scheduler:main',
+    'detector = bifmorph_nodes.nodes.detector:main',
+    'monitor = bifmorph_nodes.nodes.monitor:main',
 ]
 
 setup(

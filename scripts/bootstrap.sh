@@ -200,8 +200,8 @@ fi
 # One integrator step compiles its numba kernel into the cache (core/__pycache__),
 # so that no node pays the ~4 s compilation at its first sample.
 bash -c 'source "$1/scripts/env.sh" && python -c "
-from bifmorph_nodes.core.integrator import HeldForceIntegrator
-from bifmorph_nodes.core.panel import PanelModel
+from bifmorph_nodes.core.loop.integrator import HeldForceIntegrator
+from bifmorph_nodes.core.models.panel import PanelModel
 HeldForceIntegrator(PanelModel(), 1e-3).step()"' _ "$ROOT" ||
     fail "the integrator's compiled kernel does not run (numba); see the traceback above"
 say "  integrator kernel compiled (numba cache)"

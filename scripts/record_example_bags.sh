@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Record the example bags (issue 5): bags/healthy_sweep and bags/mid10_sweep.
 #
-# Each is one sweep of the full node set (python -m bifmorph_nodes.launcher)
+# Each is one sweep of the full node set (python -m bifmorph_nodes.tools.launcher)
 # with the recorder writing into bags/<name>; the run is stopped (SIGTERM to
 # the launcher, which stops every node cleanly so the recorder finishes and
 # indexes the bag) once the scheduler reports the sweep finished and the
@@ -36,7 +36,7 @@ record() {  # record SCENARIO NAME
     rm -rf "${BAG_DIR:?}/$name"
     log="$BAG_DIR/.$name.launch.log"
     echo "[record_example_bags] $name: scenario $scenario, b = $B_VALUES (log: $log)"
-    python -m bifmorph_nodes.launcher --scenario "$scenario" --without monitor \
+    python -m bifmorph_nodes.tools.launcher --scenario "$scenario" --without monitor \
         -p "recorder.output_directory=$BAG_DIR" -p "recorder.bag_name=$name" \
         -p "recorder.exclude=$EXCLUDE" -p "scheduler.b_values=$B_VALUES" \
         -p "plant.control_period=$PERIOD" >"$log" 2>&1 &

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from bifmorph_nodes.testing import NodeProcess, acquire_domain
+from bifmorph_nodes.tools.testing import NodeProcess, acquire_domain
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 INSTALL_PREFIX = REPO_ROOT / 'ros_ws' / 'install'
@@ -82,7 +82,7 @@ def node_process(ros_domain_id: int, tmp_path: Path):
 
     The process runs on this test's domain and logs to ``tmp_path/<name>-<n>.log``;
     every process still running at the end of the test is interrupted, then killed.
-    Keyword arguments are those of :class:`bifmorph_nodes.testing.NodeProcess`.
+    Keyword arguments are those of :class:`bifmorph_nodes.tools.testing.NodeProcess`.
     """
     started: list[NodeProcess] = []
 

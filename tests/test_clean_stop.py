@@ -20,8 +20,8 @@ import time
 import pytest
 
 from bifmorph_msgs.msg import PlantStatus
-from bifmorph_nodes import topics
 from bifmorph_nodes.bag.reader import open_bag
+from bifmorph_nodes.ros import topics
 
 #: Seconds between the two SIGINTs: a quick double Ctrl-C.
 DOUBLE_PRESS = 0.05
@@ -88,7 +88,7 @@ import signal
 
 from rclpy.node import Node
 
-from bifmorph_nodes.node_main import run_node
+from bifmorph_nodes.ros.node_main import run_node
 
 
 class SelfInterrupting(Node):

@@ -17,8 +17,8 @@ import time
 from pathlib import Path
 
 from bifmorph_msgs.msg import SensorSample
-from bifmorph_nodes import topics
-from bifmorph_nodes.launcher import config_path
+from bifmorph_nodes.ros import topics
+from bifmorph_nodes.tools.launcher import config_path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "bag"))
 from bag_checks import (  # noqa: E402 - test helpers next to the bag tests

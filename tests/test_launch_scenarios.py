@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from bifmorph_nodes.core.panel import DamageRegion
-from bifmorph_nodes.launcher import default_node_set
-from bifmorph_nodes.scenarios import (
+from bifmorph_nodes.core.models.panel import DamageRegion
+from bifmorph_nodes.tools.launcher import default_node_set
+from bifmorph_nodes.tools.scenarios import (
     UnknownScenarioError,
     installed_config_dir,
     known_scenarios,
@@ -128,7 +128,7 @@ def test_launch_file_stops_on_an_unknown_scenario(launch_file):
 
 
 def test_launcher_refuses_an_unknown_scenario_before_starting_anything(capsys):
-    from bifmorph_nodes import launcher
+    from bifmorph_nodes.tools import launcher
     with pytest.raises(SystemExit) as exit_:
         launcher.main(["--scenario", "bogus"])
     assert exit_.value.code == 2

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bifmorph_nodes.testing import (
+from bifmorph_nodes.tools.testing import (
     NodeProcess,
     NodeProcessError,
     format_parameter_value,

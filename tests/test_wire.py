@@ -15,7 +15,7 @@ from builtin_interfaces.msg import Time
 from rclpy.serialization import deserialize_message, serialize_message
 
 from bifmorph_msgs.msg import ActuatorCommand, DeflectionShape, SensorSample
-from bifmorph_nodes.wire import COMMAND, SAMPLE, HeaderedFormat
+from bifmorph_nodes.ros.wire import COMMAND, SAMPLE, HeaderedFormat
 
 FRAME_IDS = ["", "p", "ab", "abc", "abcd", "panel", "sensor", "x_s=0.5", "actuator", "abcdefghi"]
 

@@ -8,7 +8,7 @@ the launch before any node starts, with the list of valid ones. Every node but
 the plant runs on the plant's ``/clock`` (``use_sim_time`` in the yaml); the
 plant's sample 0 waits for the controller and, unless ``recorder:=false``, the
 recorder. Where ros2launch is not available, ``python -m
-bifmorph_nodes.launcher`` does the same.
+bifmorph_nodes.tools.launcher`` does the same.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -16,7 +16,7 @@ from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from bifmorph_nodes.scenarios import installed_config_dir, scenario_files
+from bifmorph_nodes.tools.scenarios import installed_config_dir, scenario_files
 
 NODE_SET = ('recorder', 'monitor', 'detector', 'scheduler', 'controller', 'plant')
 

@@ -26,7 +26,7 @@ from bifmorph_nodes.bag.analysis import (
 )
 from bifmorph_nodes.bag.reader import open_bag
 from bifmorph_nodes.bag.writer import BagWriter
-from bifmorph_nodes.conversions import failed_estimate_msg
+from bifmorph_nodes.ros.conversions import failed_estimate_msg
 
 H = 0.0005                      # control period (tau)
 A_CRITICAL = -466.0             # where the synthetic growth rate crosses zero

@@ -28,7 +28,7 @@ from bag_checks import (
 
 from bifmorph_nodes.bag.analysis import compare_estimates, estimate_summary
 from bifmorph_nodes.bag.reader import open_bag
-from bifmorph_nodes.topics import LOOP_QOS
+from bifmorph_nodes.ros.topics import LOOP_QOS
 
 BAGS = Path(__file__).resolve().parents[2] / "bags"
 EXAMPLES = ("healthy_sweep", "mid10_sweep")
@@ -82,8 +82,8 @@ def test_replayed_points_give_a_fresh_detector_the_recorded_estimate(
     import rclpy
 
     from bifmorph_msgs.msg import DamageEstimate
-    from bifmorph_nodes import topics
-    from bifmorph_nodes.launcher import config_path
+    from bifmorph_nodes.ros import topics
+    from bifmorph_nodes.tools.launcher import config_path
 
     path = example(name)
     recorded = of_type(path, "bifmorph_msgs/msg/DamageEstimate")

@@ -27,7 +27,7 @@ from bifmorph_nodes.bag.schema import SEPARATOR, definition_text, full_definitio
 from bifmorph_nodes.bag.selection import TopicSelection
 from bifmorph_nodes.bag.writer import BagWriteError, BagWriter, LogTimeOrder, WriterOptions
 from bifmorph_nodes.core.validation import ParameterError
-from bifmorph_nodes.recorder_node import message_class
+from bifmorph_nodes.nodes.recorder import message_class
 
 RELIABLE = {"history": "keep_last", "depth": 10, "reliability": "reliable",
             "durability": "volatile", "deadline": {"sec": 9223372036, "nsec": 854775807},

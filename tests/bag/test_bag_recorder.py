@@ -24,7 +24,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from bifmorph_nodes.bag.qos import load_profiles
 from bifmorph_nodes.bag.reader import BagError, open_bag
-from bifmorph_nodes.recorder_node import message_class
+from bifmorph_nodes.nodes.recorder import message_class
 
 HERE = Path(__file__).resolve().parent
 SENSOR = "bifmorph_msgs/msg/SensorSample"

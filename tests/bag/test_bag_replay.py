@@ -14,7 +14,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import serialize_message
 
 from bifmorph_nodes.bag.writer import BagWriter
-from bifmorph_nodes.recorder_node import message_class
+from bifmorph_nodes.nodes.recorder import message_class
 
 T0 = 1_700_000_000_000_000_000
 SENSOR_TOPIC, SENSOR = "/rt/sensor", "bifmorph_msgs/msg/SensorSample"

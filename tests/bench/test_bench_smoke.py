@@ -11,7 +11,7 @@ import json
 
 import pytest
 
-from bifmorph_nodes.bench.report import (
+from bifmorph_nodes.tools.bench.report import (
     Row,
     format_markdown,
     format_spread,
@@ -20,7 +20,7 @@ from bifmorph_nodes.bench.report import (
     summarize,
     write_report,
 )
-from bifmorph_nodes.bench.ros_loop import measure_loop, measure_pingpong
+from bifmorph_nodes.tools.bench.ros_loop import measure_loop, measure_pingpong
 
 #: The plant's default control period h (tau per step; DESIGN.md).
 CONTROL_PERIOD = 0.0005

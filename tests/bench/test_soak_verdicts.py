@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bifmorph_nodes.soak import SOAK_NODES, Trend, _cpu_series, drift_owner
+from bifmorph_nodes.tools.soak import SOAK_NODES, Trend, _cpu_series, drift_owner
 
 MINUTES = np.linspace(2.0, 30.0, 169)
 

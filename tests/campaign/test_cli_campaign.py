@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import json
 
-from bifmorph_nodes.bench.campaign import table_rows
-from bifmorph_nodes.campaign.spec import random_spec
-from bifmorph_nodes.campaign.store import ResultStore
 from bifmorph_nodes.cli import main
+from bifmorph_nodes.tools.bench.campaign import table_rows
+from bifmorph_nodes.tools.campaign.spec import random_spec
+from bifmorph_nodes.tools.campaign.store import ResultStore
 
 
 def test_run_needs_a_spec_or_random(capsys, tmp_path):

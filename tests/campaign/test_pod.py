@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from bifmorph_nodes.campaign.pod import fit_pod
+from bifmorph_nodes.tools.campaign.pod import fit_pod
 
 #: A known logistic POD: 50 % at level 0.1, 90 % at 0.1 + ln(9)/60 = 0.1366.
 TRUE_INTERCEPT, TRUE_SLOPE = -6.0, 60.0

@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import pytest
 
-from bifmorph_nodes.campaign.runner import run_campaign
-from bifmorph_nodes.campaign.spec import load_spec
-from bifmorph_nodes.campaign.store import read_results
-from bifmorph_nodes.campaign.summary import summarize
+from bifmorph_nodes.tools.campaign.runner import run_campaign
+from bifmorph_nodes.tools.campaign.spec import load_spec
+from bifmorph_nodes.tools.campaign.store import read_results
+from bifmorph_nodes.tools.campaign.summary import summarize
 
 #: Two cheap scenarios (h = 0.001, b = 0): healthy with 0.1 % sensor noise, and
 #: 10 % on the station node; a one-value b grid keeps each worker's warm-up short.

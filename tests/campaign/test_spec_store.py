@@ -5,10 +5,10 @@ import json
 
 import pytest
 
-from bifmorph_nodes.campaign.spec import load_spec, random_spec
-from bifmorph_nodes.campaign.store import ResultStore, read_results
-from bifmorph_nodes.campaign.summary import point_statistics, rate
 from bifmorph_nodes.core.validation import ParameterError
+from bifmorph_nodes.tools.campaign.spec import load_spec, random_spec
+from bifmorph_nodes.tools.campaign.store import ResultStore, read_results
+from bifmorph_nodes.tools.campaign.summary import point_statistics, rate
 
 
 def test_random_scenarios_depend_only_on_seed_and_index():

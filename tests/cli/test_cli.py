@@ -20,7 +20,7 @@ import pytest
 from scipy.linalg import expm
 
 from bifmorph_nodes.cli import main
-from bifmorph_nodes.core.two_dof import (
+from bifmorph_nodes.core.models.two_dof import (
     TwoDofModel,
     TwoDofParameters,
     hopf_boundary_a,
@@ -177,9 +177,9 @@ def _demo_points_file(path, period):
     sweep publishes: confidence exactly 1, an unconfirmed point, a ramp point
     (confidence NaN), subcritical false."""
     from bifmorph_nodes.cli.demo import write_points
-    from bifmorph_nodes.conversions import measured_point_to_msg
-    from bifmorph_nodes.core.sweep import MeasuredBoundaryPoint
-    from bifmorph_nodes.session import message_fields
+    from bifmorph_nodes.core.interrogation import MeasuredBoundaryPoint
+    from bifmorph_nodes.ros.conversions import measured_point_to_msg
+    from bifmorph_nodes.tools.session import message_fields
 
     kinds = [dict(confidence_level=1.0, confirmed=True, strategy="margin"),
              dict(confidence_level=0.9999, confirmed=False, strategy="margin"),

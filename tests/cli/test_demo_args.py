@@ -8,8 +8,8 @@ import pytest
 
 from bifmorph_nodes.cli import build_parser
 from bifmorph_nodes.cli.demo import DAMAGE_RUN, damage_overrides, damaged_runs, format_summary
-from bifmorph_nodes.core.panel import DamageRegion
-from bifmorph_nodes.plant_node import damage_from_lists
+from bifmorph_nodes.core.models.panel import DamageRegion
+from bifmorph_nodes.nodes.plant import damage_from_lists
 
 
 def parse(*argv):

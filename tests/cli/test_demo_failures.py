@@ -6,8 +6,8 @@ The estimates arrive as the session records them (``message_fields`` of each
 from __future__ import annotations
 
 from bifmorph_msgs.msg import DamageEstimate
-from bifmorph_nodes.conversions import failed_estimate_msg
-from bifmorph_nodes.session import SessionResult, message_fields
+from bifmorph_nodes.ros.conversions import failed_estimate_msg
+from bifmorph_nodes.tools.session import SessionResult, message_fields
 
 REASON = "the loop h = 0.002 is refused: its first instability is not the flutter mode"
 

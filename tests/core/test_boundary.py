@@ -13,23 +13,23 @@ import time
 import numpy as np
 import pytest
 
-from bifmorph_nodes.core.boundary import (
+from bifmorph_nodes.core.analysis.boundary import (
     BoundaryPoint,
     continue_boundary,
     first_instability,
     hopf_point,
     pitchfork_point,
 )
-from bifmorph_nodes.core.panel import PanelModel, PanelParameters, section_damage
-from bifmorph_nodes.core.sdof import SdofModel, SdofParameters
-from bifmorph_nodes.core.stability import (
+from bifmorph_nodes.core.analysis.stability import (
     ContinuousLoop,
     SampledLoop,
     closed_loop_matrix,
     critical_eigenvalue,
     eigenvalues,
 )
-from bifmorph_nodes.core.two_dof import TwoDofModel, TwoDofParameters
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters, section_damage
+from bifmorph_nodes.core.models.sdof import SdofModel, SdofParameters
+from bifmorph_nodes.core.models.two_dof import TwoDofModel, TwoDofParameters
 from bifmorph_nodes.core.validation import ConvergenceError, ParameterError
 
 #: The paper's healthy panel Hopf point at b = 0 (Section 4.2).

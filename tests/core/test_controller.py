@@ -8,8 +8,8 @@ import math
 
 import pytest
 
-from bifmorph_nodes.core.controller import FeedbackController, ForceSource
-from bifmorph_nodes.core.feedback import FeedbackLaw
+from bifmorph_nodes.core.loop.controller import FeedbackController, ForceSource
+from bifmorph_nodes.core.loop.feedback import FeedbackLaw
 from bifmorph_nodes.core.validation import ParameterError
 
 LAW = FeedbackLaw(a=-400.0, b=2.0, beta=-1e4, gamma=1e5, force_limit=3.0)

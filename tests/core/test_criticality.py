@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from bifmorph_nodes.core.boundary import continue_boundary, hopf_point, pitchfork_point
-from bifmorph_nodes.core.criticality import (
+from bifmorph_nodes.core.analysis.boundary import continue_boundary, hopf_point, pitchfork_point
+from bifmorph_nodes.core.analysis.criticality import (
     DEFAULT_BETA,
     DEFAULT_FORCE_LIMIT,
     DEFAULT_GAMMA,
@@ -26,11 +26,11 @@ from bifmorph_nodes.core.criticality import (
     limit_cycle_amplitude,
     limit_cycle_fold,
 )
-from bifmorph_nodes.core.feedback import FeedbackLaw
-from bifmorph_nodes.core.panel import PanelModel
-from bifmorph_nodes.core.sdof import SdofModel, SdofParameters
-from bifmorph_nodes.core.stability import SampledLoop
-from bifmorph_nodes.core.two_dof import TwoDofModel
+from bifmorph_nodes.core.analysis.stability import SampledLoop
+from bifmorph_nodes.core.loop.feedback import FeedbackLaw
+from bifmorph_nodes.core.models.panel import PanelModel
+from bifmorph_nodes.core.models.sdof import SdofModel, SdofParameters
+from bifmorph_nodes.core.models.two_dof import TwoDofModel
 from bifmorph_nodes.core.validation import ParameterError
 
 
@@ -174,7 +174,7 @@ def test_sdof_subcritical_pitchfork_jumps_to_sqrt_beta_over_gamma():
 
 
 def _integrator_handles(plant) -> bool:
-    from bifmorph_nodes.core.integrator import ClosedLoopIntegrator
+    from bifmorph_nodes.core.loop.integrator import ClosedLoopIntegrator
     try:
         ClosedLoopIntegrator(plant, FeedbackLaw(), 0.01).advance(1)
     except Exception:  # noqa: BLE001 - any failure means: not supported yet

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from bifmorph_nodes.core.analysis.stability import CONTINUOUS, SampledLoop
 from bifmorph_nodes.core.identification import (
     METHOD_MODEL_BASED,
     METHOD_MODEL_LESS,
@@ -25,9 +26,8 @@ from bifmorph_nodes.core.identification import (
     identify_panel_damage,
     monte_carlo_two_dof,
 )
-from bifmorph_nodes.core.panel import PanelModel, PanelParameters, section_damage
-from bifmorph_nodes.core.stability import CONTINUOUS, SampledLoop
-from bifmorph_nodes.core.two_dof import TwoDofParameters, hopf_boundary_a
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters, section_damage
+from bifmorph_nodes.core.models.two_dof import TwoDofParameters, hopf_boundary_a
 from bifmorph_nodes.core.validation import ParameterError
 
 #: Paper's Monte Carlo (Section 2.2): standard deviations of k1, k2.

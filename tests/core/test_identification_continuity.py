@@ -8,16 +8,15 @@ an independent solver of the identifier's own Hopf Newton.
 import numpy as np
 import pytest
 
-from bifmorph_nodes.core.boundary import hopf_point
+from bifmorph_nodes.core.analysis.boundary import hopf_point
+from bifmorph_nodes.core.analysis.stability import SampledLoop
 from bifmorph_nodes.core.identification import (
     BoundaryObservation,
-    ConvergenceError,
     PanelDamageIdentifier,
     UnsupportedLoopError,
 )
-from bifmorph_nodes.core.panel import PanelModel, PanelParameters, section_damage
-from bifmorph_nodes.core.stability import SampledLoop
-from bifmorph_nodes.core.validation import BifmorphError
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters, section_damage
+from bifmorph_nodes.core.validation import BifmorphError, ConvergenceError
 
 #: Measurement sigma of the scenarios: 0.03 % of |a| (the demo's sweeps: 0.02-0.05 %).
 RELATIVE_SIGMA = 3e-4

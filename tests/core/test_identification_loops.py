@@ -7,12 +7,10 @@ whole closed-loop spectrum at the solved points, and Brent's method.
 import numpy as np
 import pytest
 
-from bifmorph_nodes.core.identification import (
-    ConvergenceError,
-    PanelDamageIdentifier,
-)
-from bifmorph_nodes.core.panel import PanelModel, PanelParameters, section_damage
-from bifmorph_nodes.core.stability import CONTINUOUS, SampledLoop, critical_eigenvalue
+from bifmorph_nodes.core.analysis.stability import CONTINUOUS, SampledLoop, critical_eigenvalue
+from bifmorph_nodes.core.identification import PanelDamageIdentifier
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters, section_damage
+from bifmorph_nodes.core.validation import ConvergenceError
 
 #: Largest control period of the plant's integrator loop whose first instability is
 #: flutter at every b in [-4, 4] (measured in this change; see the report).

@@ -9,15 +9,15 @@ import scipy.sparse as sp
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from bifmorph_nodes.core.feedback import FeedbackLaw
-from bifmorph_nodes.core.integrator import (
+from bifmorph_nodes.core.loop.feedback import FeedbackLaw
+from bifmorph_nodes.core.loop.integrator import (
     ClosedLoopIntegrator,
     HeldForceIntegrator,
     discrete_linear_map,
 )
-from bifmorph_nodes.core.panel import PanelModel, PanelParameters
-from bifmorph_nodes.core.plant import SecondOrderPlant
-from bifmorph_nodes.core.sdof import SdofModel, SdofParameters
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters
+from bifmorph_nodes.core.models.plant import SecondOrderPlant
+from bifmorph_nodes.core.models.sdof import SdofModel, SdofParameters
 from bifmorph_nodes.core.validation import ParameterError
 
 
@@ -362,7 +362,7 @@ def test_bad_arguments_elsewhere(panel80):
 
 def test_two_dof_runs_match_solve_ivp():
     """The 2-DOF model (dof 2, smaller than its band) in both integrators vs solve_ivp."""
-    from bifmorph_nodes.core.two_dof import TwoDofModel
+    from bifmorph_nodes.core.models.two_dof import TwoDofModel
 
     plant = TwoDofModel()
     state0 = np.array([0.1, -0.05, 0.0, 0.2])

@@ -8,18 +8,18 @@ import math
 import numpy as np
 import pytest
 
-from bifmorph_nodes.core.boundary import hopf_point
-from bifmorph_nodes.core.feedback import FeedbackLaw
-from bifmorph_nodes.core.loop_simulation import SampledLoopSimulation
-from bifmorph_nodes.core.onset import (
+from bifmorph_nodes.core.analysis.boundary import hopf_point
+from bifmorph_nodes.core.analysis.onset import (
     JumpDetector,
     ModeEstimate,
     estimate_modes,
     flutter_margin_prediction,
     growth_rate,
 )
-from bifmorph_nodes.core.panel import PanelModel, PanelParameters
-from bifmorph_nodes.core.stability import ContinuousLoop, SampledLoop, eigenvalues
+from bifmorph_nodes.core.analysis.stability import ContinuousLoop, SampledLoop, eigenvalues
+from bifmorph_nodes.core.loop.feedback import FeedbackLaw
+from bifmorph_nodes.core.loop.simulation import SampledLoopSimulation
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters
 from bifmorph_nodes.core.validation import ConvergenceError, ParameterError
 
 H = 0.0005

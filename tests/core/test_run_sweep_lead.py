@@ -11,7 +11,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from bifmorph_nodes.core.sweep import GainsCommand, run_sweep
+from bifmorph_nodes.core.interrogation import GainsCommand, run_sweep
 
 LIMIT = 0.3
 

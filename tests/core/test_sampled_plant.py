@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from bifmorph_nodes.core.panel import PanelModel, PanelParameters
-from bifmorph_nodes.core.sampled_plant import SampledPlant
+from bifmorph_nodes.core.loop.sampled_plant import SampledPlant
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters
 from bifmorph_nodes.core.validation import ParameterError
 
 H = 0.001

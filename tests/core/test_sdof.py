@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from bifmorph_nodes.core.sdof import (
+from bifmorph_nodes.core.analysis.stability import eigenvalues
+from bifmorph_nodes.core.models.sdof import (
     SdofModel,
     SdofParameters,
     equilibria,
@@ -15,7 +16,6 @@ from bifmorph_nodes.core.sdof import (
     supercritical_fixed_points,
     supercritical_law,
 )
-from bifmorph_nodes.core.stability import eigenvalues
 from bifmorph_nodes.core.validation import ParameterError
 
 PARAMS = SdofParameters(m=1.5, c=0.4, k=2.0)

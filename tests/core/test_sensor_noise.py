@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from bifmorph_nodes.core.sensor_noise import BLOCK, SensorNoise
+from bifmorph_nodes.core.loop.sensor_noise import BLOCK, SensorNoise
 from bifmorph_nodes.core.validation import ParameterError
 
 

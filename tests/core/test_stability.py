@@ -13,8 +13,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sl
 
-from bifmorph_nodes.core.panel import PanelModel
-from bifmorph_nodes.core.stability import (
+from bifmorph_nodes.core.analysis.stability import (
     ContinuousLoop,
     SampledLoop,
     closed_loop_matrix,
@@ -23,7 +22,8 @@ from bifmorph_nodes.core.stability import (
     loop_matrices,
     tracked_eigenvalue,
 )
-from bifmorph_nodes.core.two_dof import TwoDofModel
+from bifmorph_nodes.core.models.panel import PanelModel
+from bifmorph_nodes.core.models.two_dof import TwoDofModel
 from bifmorph_nodes.core.validation import ParameterError
 
 
@@ -119,7 +119,7 @@ def test_latency_satisfies_the_delayed_characteristic_equation(two_dof):
 
 
 def test_integrator_hold_converges_to_zoh_at_second_order(panel):
-    pytest.importorskip("bifmorph_nodes.core.integrator")
+    pytest.importorskip("bifmorph_nodes.core.loop.integrator")
     h, a = 0.002, -475.0  # past the boundary: the flutter pair is the critical one
     exact = critical_eigenvalue(panel, a, 0.0, SampledLoop(h)).growth_rate
     errors = [abs(critical_eigenvalue(panel, a, 0.0,

@@ -9,12 +9,9 @@ import math
 
 import pytest
 
-from bifmorph_nodes.core.boundary import hopf_point
-from bifmorph_nodes.core.feedback import FeedbackLaw
-from bifmorph_nodes.core.loop_simulation import SampledLoopSimulation
-from bifmorph_nodes.core.panel import PanelModel, PanelParameters
-from bifmorph_nodes.core.stability import SampledLoop
-from bifmorph_nodes.core.sweep import (
+from bifmorph_nodes.core.analysis.boundary import hopf_point
+from bifmorph_nodes.core.analysis.stability import SampledLoop
+from bifmorph_nodes.core.interrogation import (
     BoundaryFound,
     GainsCommand,
     PhaseChange,
@@ -22,6 +19,9 @@ from bifmorph_nodes.core.sweep import (
     SweepScheduler,
     run_sweep,
 )
+from bifmorph_nodes.core.loop.feedback import FeedbackLaw
+from bifmorph_nodes.core.loop.simulation import SampledLoopSimulation
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters
 from bifmorph_nodes.core.validation import ParameterError
 
 H = 0.0005

@@ -14,22 +14,22 @@ import math
 import numpy as np
 import pytest
 
-from bifmorph_nodes.core import sweep as sweep_module
-from bifmorph_nodes.core.boundary import hopf_point
-from bifmorph_nodes.core.feedback import FeedbackLaw
-from bifmorph_nodes.core.loop_simulation import SampledLoopSimulation
-from bifmorph_nodes.core.onset import MarginPrediction
-from bifmorph_nodes.core.panel import PanelModel, PanelParameters, section_damage
-from bifmorph_nodes.core.stability import SampledLoop
-from bifmorph_nodes.core.sweep import (
+from bifmorph_nodes.core.analysis.boundary import hopf_point
+from bifmorph_nodes.core.analysis.onset import MarginPrediction
+from bifmorph_nodes.core.analysis.stability import SampledLoop
+from bifmorph_nodes.core.interrogation import (
     BoundaryFound,
     GainsCommand,
     Progress,
     SweepConfig,
     SweepScheduler,
+    approach,
     run_sweep,
 )
-from bifmorph_nodes.core.sweep_safeguards import mode_mismatch, pair_discontinuity
+from bifmorph_nodes.core.interrogation.safeguards import mode_mismatch, pair_discontinuity
+from bifmorph_nodes.core.loop.feedback import FeedbackLaw
+from bifmorph_nodes.core.loop.simulation import SampledLoopSimulation
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters, section_damage
 from bifmorph_nodes.core.validation import ParameterError
 
 H = 0.0005
@@ -157,7 +157,7 @@ def test_a_wrong_prediction_is_not_followed_past_the_trust_region(monkeypatch, f
     def wrong(a_values, pairs, **kwargs):
         return MarginPrediction(factor * a_true, "zimmerman", (), 2)
 
-    monkeypatch.setattr(sweep_module, "flutter_margin_prediction", wrong)
+    monkeypatch.setattr(approach, "flutter_margin_prediction", wrong)
     scheduler, (point,), messages, probes = run()
     assert_brackets_the_first_crossing(point, a_true)
     config = scheduler.config
@@ -198,7 +198,7 @@ def test_a_point_from_probes_of_different_modes_is_never_published():
 
 
 def test_safeguard_rules_on_fitted_pairs():
-    from bifmorph_nodes.core.onset import ModeEstimate
+    from bifmorph_nodes.core.analysis.onset import ModeEstimate
 
     def pair(*modes):
         return tuple(ModeEstimate(w, s, (1.0,), 0.5) for w, s in modes)

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from bifmorph_nodes.core.feedback import FeedbackLaw
-from bifmorph_nodes.core.two_dof import (
+from bifmorph_nodes.core.loop.feedback import FeedbackLaw
+from bifmorph_nodes.core.models.two_dof import (
     TwoDofModel,
     TwoDofParameters,
     closed_loop_jacobian,

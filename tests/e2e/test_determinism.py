@@ -17,8 +17,8 @@ import sys
 import pytest
 
 from bifmorph_msgs.msg import BoundaryPoint, SchedulerStatus
-from bifmorph_nodes import topics
-from bifmorph_nodes.launcher import config_path
+from bifmorph_nodes.ros import topics
+from bifmorph_nodes.tools.launcher import config_path
 
 PERIOD = 0.001
 B_VALUES = [0.0]
@@ -28,7 +28,7 @@ SCHEDULER_DELAY = 0.0005
 SLOW_SCHEDULER = f"""
 import time
 from bifmorph_nodes import scheduler_node
-from bifmorph_nodes.node_main import run_node
+from bifmorph_nodes.ros.node_main import run_node
 
 
 class SlowScheduler(scheduler_node.SchedulerNode):

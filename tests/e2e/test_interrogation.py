@@ -21,8 +21,8 @@ import pytest
 from bifmorph_msgs.msg import PlantStatus
 from bifmorph_nodes.bag.reader import open_bag
 from bifmorph_nodes.cli.demo import predicted_points
-from bifmorph_nodes.core.panel import section_damage
-from bifmorph_nodes.session import run_interrogation
+from bifmorph_nodes.core.models.panel import section_damage
+from bifmorph_nodes.tools.session import run_interrogation
 
 PERIOD = 0.001
 HEALTHY_B = [-4.0, -2.0, 0.0, 2.0, 4.0]

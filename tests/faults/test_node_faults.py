@@ -9,9 +9,9 @@ from __future__ import annotations
 import time
 
 from bifmorph_msgs.msg import BoundaryPoint, DamageEstimate, PlantStatus
-from bifmorph_nodes import topics
 from bifmorph_nodes.cli.demo import predicted_points
-from bifmorph_nodes.detector_node import ESTIMATE_QOS
+from bifmorph_nodes.nodes.detector import ESTIMATE_QOS
+from bifmorph_nodes.ros import topics
 
 H = 0.001
 COMMAND_TIMEOUT = 1.0

@@ -8,12 +8,12 @@ import functools
 
 import pytest
 
-from bifmorph_nodes.core.boundary import hopf_point
-from bifmorph_nodes.core.feedback import FeedbackLaw
-from bifmorph_nodes.core.loop_simulation import SampledLoopSimulation
-from bifmorph_nodes.core.panel import PanelModel, PanelParameters
-from bifmorph_nodes.core.stability import SampledLoop
-from bifmorph_nodes.core.sweep import BoundaryFound, SweepConfig, SweepScheduler, run_sweep
+from bifmorph_nodes.core.analysis.boundary import hopf_point
+from bifmorph_nodes.core.analysis.stability import SampledLoop
+from bifmorph_nodes.core.interrogation import BoundaryFound, SweepConfig, SweepScheduler, run_sweep
+from bifmorph_nodes.core.loop.feedback import FeedbackLaw
+from bifmorph_nodes.core.loop.simulation import SampledLoopSimulation
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters
 
 H = 0.0005
 #: 1 % of the design's limit-cycle amplitude (~0.064, README), as the plant's
@@ -69,8 +69,8 @@ def test_one_percent_noise_with_the_default_design_finishes_and_flags_the_point(
 
 
 def test_an_unconfirmed_point_reaches_the_message():
-    from bifmorph_nodes.conversions import measured_point_to_msg
-    from bifmorph_nodes.core.sweep import MeasuredBoundaryPoint
+    from bifmorph_nodes.core.interrogation import MeasuredBoundaryPoint
+    from bifmorph_nodes.ros.conversions import measured_point_to_msg
 
     point = MeasuredBoundaryPoint(a=-460.0, b=0.0, a_lower=-461.0, a_upper=-459.0,
                                   confidence_level=0.95, frequency=31.0, amplitude=0.06,

@@ -24,7 +24,8 @@ from bifmorph_msgs.msg import (
     SensorSample,
     SensorTrace,
 )
-from bifmorph_nodes import monitor_node, topics
+from bifmorph_nodes.nodes import monitor as monitor_node
+from bifmorph_nodes.ros import topics
 
 H = 0.0005
 SAMPLES = 600

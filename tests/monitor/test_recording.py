@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 from conftest import rrd_chunks, rrd_rows, verify_rrd
 
-from bifmorph_nodes import rerun_axes as axes
-from bifmorph_nodes import rerun_views as views
+from bifmorph_nodes.views import axes, buffers, entities, monitor_views
+from bifmorph_nodes.views import recording as sinks
 
 H = 0.0005  # control period (DESIGN.md default)
-OMEGA = views.FLUTTER_FREQUENCY
+OMEGA = entities.FLUTTER_FREQUENCY
 
 
 def sine_trace(first_step: int, n: int):
@@ -27,10 +27,10 @@ def sine_trace(first_step: int, n: int):
 
 def open_views(tmp_path, name, **kwargs):
     path = tmp_path / name
-    recording, _ = views.open_recording(views.SinkConfig(kind="save", path=str(path)),
+    recording, _ = sinks.open_recording(sinks.SinkConfig(kind="save", path=str(path)),
                                         recording_id=f"test-{name}")
     reports = []
-    return views.MonitorViews(recording, problems=views.ProblemLog(reports.append),
+    return monitor_views.MonitorViews(recording, problems=buffers.ProblemLog(reports.append),
                               **kwargs), path, reports
 
 
@@ -51,14 +51,14 @@ def test_a_trace_is_drawn_like_the_samples_and_commands_it_batches(tmp_path):
     np.testing.assert_allclose(batched.portrait.points(), single.portrait.points(), atol=1e-9)
     assert batched.clock.latest == pytest.approx(999 * H)
     for recording in (batched.recording, single.recording):
-        views.close_recording(recording)
+        sinks.close_recording(recording)
 
 
 def test_a_malformed_trace_is_counted_not_drawn_wrong(tmp_path):
     monitor, _, reports = open_views(tmp_path, "bad.rrd")
     monitor.trace(0, 0.0, H, [0.0, 1.0], [0.0], [0.0, 0.0])  # short slope: shortest wins
     monitor.trace(10, 10 * H, math.nan, [0.0], [0.0], [0.0])  # no period: nothing drawn
-    views.close_recording(monitor.recording)
+    sinks.close_recording(monitor.recording)
     assert monitor.problems.counts[("plant/trace", "mismatched array lengths")] == 1
     assert monitor.problems.counts[("plant/trace", "empty trace or no control period")] == 1
     assert len(monitor.sensor) == 1 and len(reports) == 2  # the shortest array has one value
@@ -87,26 +87,26 @@ def test_every_plot_has_axes_over_its_data_and_the_damage_bars_their_x(tmp_path)
     monitor.log_portrait()
     boundary = [(-468.0 + 2.0 * b * b, b) for b in np.linspace(-10.0, 10.0, 41)]
     monitor.predicted_boundary(boundary, "test")
-    monitor.boundary_point(1.0, views.MeasuredPoint(kind="hopf", a=-700.0, b=12.0,
+    monitor.boundary_point(1.0, monitor_views.MeasuredPoint(kind="hopf", a=-700.0, b=12.0,
                                                     a_lower=-701.0, a_upper=-699.0,
                                                     amplitude=0.1, scenario="mid10"))
     x = np.linspace(0.0, 1.0, 81)
     monitor.deflection(1.0, x, 0.05 * np.sin(np.pi * x))
-    monitor.damage_estimate(1.0, views.DamageSnapshot(
+    monitor.damage_estimate(1.0, monitor_views.DamageSnapshot(
         method="model-based", locations=(0.75, 0.25, 0.5), levels=(0.02, 0.0, 0.1),
         identifiable=(False, True, True), best_location=0.5, best_level=0.1,
         damage_detected=True))
-    views.close_recording(monitor.recording)
+    sinks.close_recording(monitor.recording)
     assert reports == []
     # the frames cover every value drawn: the point outside the predicted boundary too
-    (a0, a1, _), (b0, b1, _) = monitor.axes[views.AB_PLANE].ticks()
+    (a0, a1, _), (b0, b1, _) = monitor.axes[entities.AB_PLANE].ticks()
     assert a0 <= -701.0 and a1 >= -268.0 and b0 <= -10.0 and b1 >= 12.0
-    (w0, w1, _), (v0, v1, _) = monitor.axes[views.PHASE_PORTRAIT].ticks()
+    (w0, w1, _), (v0, v1, _) = monitor.axes[entities.PHASE_PORTRAIT].ticks()
     assert w0 <= -0.1 and w1 >= 0.1 and v0 <= -0.99 * 0.1 * OMEGA and v1 >= 0.99 * 0.1 * OMEGA
-    assert monitor.axes[views.PANEL].ticks()[0][:2] == (0.0, 1.0)
+    assert monitor.axes[entities.PANEL].ticks()[0][:2] == (0.0, 1.0)
     verify_rrd(path)
     rows = rrd_rows(path)
-    for root in (views.AB_PLANE, views.PHASE_PORTRAIT, views.AMPLITUDE, views.PANEL):
+    for root in (entities.AB_PLANE, entities.PHASE_PORTRAIT, entities.AMPLITUDE, entities.PANEL):
         # static, redrawn only when the ticks change (the viewer shows the latest)
         redraws = rows[f"/{root}/axes", "LineStrips2D"]
         assert 1 <= redraws <= 2, (root, redraws)
@@ -139,16 +139,16 @@ def test_a_demo_length_recording_stays_a_few_hundred_chunks(tmp_path):
             monitor.deflection(t, x, 0.05 * np.sin(np.pi * x) * math.sin(OMEGA * t + i))
         monitor.gains(t, a=-400.0 - round_index, b=0.0, enabled=True, kick_force=0.0,
                       kick_samples=0, sequence=round_index)
-        monitor.scheduler_status(t, views.SchedulerSnapshot(
+        monitor.scheduler_status(t, monitor_views.SchedulerSnapshot(
             phase="bisecting", growth_rate=-0.1, frequencies=(29.0, 34.0), predicted_a=-468.0,
             a_lower=-440.0, a_upper=-470.0, message=f"round {round_index}"))
-        monitor.plant_status(t, views.PlantSnapshot(state="running", scenario="healthy"))
+        monitor.plant_status(t, monitor_views.PlantSnapshot(state="running", scenario="healthy"))
         if round_index % 5 == 4:
             monitor.log_portrait()
         if round_index == rounds - 1:
             monitor.flush_signals()  # send_period 2 s: one send in 2 s
         time.sleep(0.1)
-    views.close_recording(monitor.recording)
+    sinks.close_recording(monitor.recording)
     verify_rrd(path)
     rows = rrd_rows(path)
     assert rows["/signals/displacement", "Scalars"] == step // 10

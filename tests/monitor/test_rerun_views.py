@@ -1,4 +1,4 @@
-"""rerun_views on hand-built values: every view lands in the .rrd with the rows fed in.
+"""The monitor's Rerun views on hand-built values: every view lands in the .rrd with its rows.
 
 Each test writes an .rrd in tmp_path and reads it back with the ``rerun`` CLI
 (``rrd verify`` for a finished, loadable file; ``rrd print`` for rows per entity).
@@ -16,15 +16,16 @@ import rerun as rr
 import rerun.blueprint as rrb
 from conftest import rrd_rows, verify_rrd
 
-from bifmorph_nodes import rerun_views as views
 from bifmorph_nodes.core.validation import ParameterError
+from bifmorph_nodes.views import boundary_jobs, buffers, entities, monitor_views
+from bifmorph_nodes.views import recording as sinks
 
 H = 0.0005  # control period (DESIGN.md default)
 
 
 def save(tmp_path, name="views.rrd"):
     path = tmp_path / name
-    recording, where = views.open_recording(views.SinkConfig(kind="save", path=str(path)),
+    recording, where = sinks.open_recording(sinks.SinkConfig(kind="save", path=str(path)),
                                             recording_id=f"test-{name}")
     assert str(path) in where
     return recording, path
@@ -32,17 +33,17 @@ def save(tmp_path, name="views.rrd"):
 
 def make_views(recording, reports=None, **kwargs):
     reports = [] if reports is None else reports
-    problems = views.ProblemLog(reports.append)
-    return views.MonitorViews(recording, problems=problems, **kwargs), reports
+    problems = buffers.ProblemLog(reports.append)
+    return monitor_views.MonitorViews(recording, problems=problems, **kwargs), reports
 
 
 def test_every_view_is_written_with_the_rows_fed_in(tmp_path):
     recording, path = save(tmp_path)
     monitor, reports = make_views(recording, portrait_samples=400)
-    monitor.plant_status(0.0, views.PlantSnapshot(state="running", mode="lockstep",
+    monitor.plant_status(0.0, monitor_views.PlantSnapshot(state="running", mode="lockstep",
                                                   scenario="mid10"))
     n = 1000
-    omega = views.FLUTTER_FREQUENCY
+    omega = entities.FLUTTER_FREQUENCY
     for k in range(n):
         t = k * H
         monitor.sensor_sample(k, t, 0.1 * math.sin(omega * t), 0.3 * math.cos(omega * t), H)
@@ -55,28 +56,28 @@ def test_every_view_is_written_with_the_rows_fed_in(tmp_path):
                   sequence=1)
     monitor.gains(0.2, a=-450.0, b=0.0, enabled=True, kick_force=0.01, kick_samples=5,
                   sequence=2)
-    monitor.scheduler_status(0.2, views.SchedulerSnapshot(
+    monitor.scheduler_status(0.2, monitor_views.SchedulerSnapshot(
         phase="bisecting", strategy="flutter-margin", a=-450.0, b=0.0, b_count=5,
         growth_rate=-0.05, frequencies=(28.0, 33.0), predicted_a=-468.0, a_lower=-440.0,
         a_upper=-470.0, message="probe"))
-    monitor.plant_status(0.3, views.PlantSnapshot(state="safe", mode="lockstep",
+    monitor.plant_status(0.3, monitor_views.PlantSnapshot(state="safe", mode="lockstep",
                                                   scenario="mid10", fault="timeout"))
     x = np.linspace(0.0, 1.0, 81)
     monitor.deflection(0.3, x, 0.05 * np.sin(np.pi * x))
     for index, (scenario, a) in enumerate((("healthy", -466.1), ("mid10", -420.0),
                                            ("mid10", -430.0))):
-        monitor.boundary_point(0.4, views.MeasuredPoint(
+        monitor.boundary_point(0.4, monitor_views.MeasuredPoint(
             kind="hopf", a=a, b=float(index), a_lower=a - 1.0, a_upper=a + 1.0,
             frequency=31.7, amplitude=0.12, subcritical=True, scenario=scenario, index=index))
     locations = (0.25, 0.5, 0.75)
-    monitor.damage_estimate(0.5, views.DamageSnapshot(
+    monitor.damage_estimate(0.5, monitor_views.DamageSnapshot(
         method="model-based", scenario="mid10", locations=locations, levels=(0.0, 0.1, 0.0),
         level_std=(0.05, 0.01, 0.05), identifiable=(False, True, False), best_location=0.5,
         best_location_std=0.02, best_level=0.1, best_level_std=0.01, damage_detected=True,
         points_used=3, summary="10 % at x = 0.5"))
     monitor.predicted_boundary([(-468.0, -1.0), (-467.0, 0.0), (-466.0, 1.0)], "test")
     monitor.damaged_fit(0.5, [(-421.0, -1.0), (-420.0, 0.0)], "fit")
-    views.close_recording(recording)
+    sinks.close_recording(recording)
 
     verify_rrd(path)
     rows = rrd_rows(path)
@@ -109,14 +110,14 @@ def test_every_view_is_written_with_the_rows_fed_in(tmp_path):
 
 def test_column_batches_send_one_chunk_per_entity_per_flush(tmp_path):
     recording, path = save(tmp_path)
-    batch = views.ColumnBatch(("a/x", "a/y"))
+    batch = buffers.ColumnBatch(("a/x", "a/y"))
     for k in range(25):
         batch.append(k * H, float(k), -float(k))
         if len(batch) == 10:
             assert batch.flush(recording) == 10
     assert len(batch) == 5 and batch.flush(recording) == 5 and batch.flush(recording) == 0
     assert batch.sent == 25
-    views.close_recording(recording)
+    sinks.close_recording(recording)
     verify_rrd(path)
     rows = rrd_rows(path)
     assert rows["/a/x", "Scalars"] == 25 and rows["/a/y", "Scalars"] == 25
@@ -129,14 +130,14 @@ def test_decimation_keeps_every_nth_sample(tmp_path):
         monitor.sensor_sample(k, k * H, 0.0, 0.0, H)
         monitor.actuator_command(k, 0.0, 0.0)
     assert len(monitor.sensor) == 25 and len(monitor.command) == 25
-    views.close_recording(recording)
+    sinks.close_recording(recording)
 
 
 def test_phase_portrait_velocity_is_the_central_difference_of_a_sine():
     # w = A sin(wt): the central difference over +-d h is A w cos(wt) sinc(w d h).
-    amplitude, omega = 0.12, views.FLUTTER_FREQUENCY
-    half = round(views.DIFFERENCE_HALF_SPAN / H)
-    portrait = views.PhasePortrait(samples=100)
+    amplitude, omega = 0.12, entities.FLUTTER_FREQUENCY
+    half = round(buffers.DIFFERENCE_HALF_SPAN / H)
+    portrait = buffers.PhasePortrait(samples=100)
     for k in range(150):
         portrait.append(k, k * H, amplitude * math.sin(omega * k * H))
     points = portrait.points()
@@ -152,9 +153,9 @@ def test_phase_portrait_velocity_is_the_central_difference_of_a_sine():
 def test_phase_portrait_draws_the_noisy_limit_cycle_as_a_thin_ring():
     # the issue's smeared band: a one-sample difference of w with noise 1e-3 scatters
     # dw/dtau by sqrt(2) 1e-3 / h = 2.8, i.e. 0.09 on the drawn scale against a radius 0.12
-    amplitude, omega, noise = 0.12, views.FLUTTER_FREQUENCY, 1e-3
+    amplitude, omega, noise = 0.12, entities.FLUTTER_FREQUENCY, 1e-3
     rng = np.random.default_rng(3)
-    portrait = views.PhasePortrait(samples=800)
+    portrait = buffers.PhasePortrait(samples=800)
     t = np.arange(800) * H
     w = amplitude * np.sin(omega * t) + noise * rng.standard_normal(800)
     portrait.extend(np.arange(800), t, w)
@@ -166,8 +167,8 @@ def test_phase_portrait_draws_the_noisy_limit_cycle_as_a_thin_ring():
 
 
 def test_phase_portrait_skips_gaps_and_non_finite_samples():
-    half = round(views.DIFFERENCE_HALF_SPAN / H)
-    portrait = views.PhasePortrait(samples=1000)
+    half = round(buffers.DIFFERENCE_HALF_SPAN / H)
+    portrait = buffers.PhasePortrait(samples=1000)
     steps = [k for k in range(4 * half) if k != half]  # lost sample: a run of 3 half-spans
     for k in steps:
         portrait.append(k, k * H, math.nan if k == 0 else float(k))
@@ -177,7 +178,7 @@ def test_phase_portrait_skips_gaps_and_non_finite_samples():
 
 
 def test_sim_clock_places_stamps_and_commands():
-    clock = views.SimClock()
+    clock = buffers.SimClock()
     assert clock.from_stamp(1.7e9) == 0.0  # wall clock before any sim time
     assert clock.observe_sample(100, 0.05, H) == 0.05
     assert clock.at_step(98, 0.0) == pytest.approx(0.05 - 2 * H)
@@ -196,16 +197,16 @@ def test_malformed_input_is_drawn_where_possible_counted_and_reported_once(tmp_p
     monitor.deflection(0.0, [0.0, 0.5, 1.0], [0.0, 0.1])  # mismatched lengths
     monitor.deflection(0.0, [0.0, 0.25, 0.5, 0.75, 1.0], [0.0, 0.1, math.nan, 0.1, 0.0])
     monitor.deflection(0.0, [], [])
-    monitor.boundary_point(0.0, views.MeasuredPoint(kind="hopf", a=math.nan, b=0.0))
-    monitor.damage_estimate(0.0, views.DamageSnapshot(
+    monitor.boundary_point(0.0, monitor_views.MeasuredPoint(kind="hopf", a=math.nan, b=0.0))
+    monitor.damage_estimate(0.0, monitor_views.DamageSnapshot(
         method="model-based", locations=(0.25, 0.5, 0.75), levels=(0.0, 0.1),
         level_std=(0.01,), identifiable=()))
-    monitor.damage_estimate(0.0, views.DamageSnapshot(method="model-less"))
-    monitor.scheduler_status(0.0, views.SchedulerSnapshot(phase="idle"))  # NaN = none: fine
+    monitor.damage_estimate(0.0, monitor_views.DamageSnapshot(method="model-less"))
+    monitor.scheduler_status(0.0, monitor_views.SchedulerSnapshot(phase="idle"))  # NaN = none: fine
     monitor.gains(0.0, a=math.nan, b=0.0, enabled=False, kick_force=0.0, kick_samples=0,
                   sequence=0)
     monitor.predicted_boundary([(math.nan, 0.0)], "broken")
-    views.close_recording(recording)
+    sinks.close_recording(recording)
     counts = monitor.problems.counts
     assert counts[("sensor/sample", "non-finite values")] == 3
     assert counts[("actuator/command", "non-finite force")] == 3
@@ -228,22 +229,22 @@ def test_malformed_input_is_drawn_where_possible_counted_and_reported_once(tmp_p
 
 
 def test_damage_estimate_allows_a_fit_only_for_one_confident_damage():
-    estimate = views.DamageSnapshot(method="model-based", best_location=0.5, best_level=0.1,
+    estimate = monitor_views.DamageSnapshot(method="model-based", best_location=0.5, best_level=0.1,
                                     damage_detected=True)
     assert estimate.allows_fit
     for change in ({"damage_detected": False}, {"low_confidence": True},
                    {"best_location": math.nan}, {"best_level": 0.0}, {"best_location": 1.0}):
         values = {**estimate.__dict__, **change}
-        assert not views.DamageSnapshot(**values).allows_fit, change
+        assert not monitor_views.DamageSnapshot(**values).allows_fit, change
 
 
 def test_sink_config_names_the_bad_value():
     with pytest.raises(ParameterError, match="sink must be one of .*got 'file'"):
-        views.SinkConfig(kind="file")
+        sinks.SinkConfig(kind="file")
     with pytest.raises(ParameterError, match="grpc_port must lie in"):
-        views.SinkConfig(kind="serve", grpc_port=0)
+        sinks.SinkConfig(kind="serve", grpc_port=0)
     with pytest.raises(ParameterError, match="b display scale"):
-        views.DisplayScales(b=0.0)
+        entities.DisplayScales(b=0.0)
 
 
 def free_port() -> int:
@@ -253,13 +254,13 @@ def free_port() -> int:
 
 
 def test_serve_sink_starts_grpc_and_web_viewer_headless():
-    sink = views.SinkConfig(kind="serve", grpc_port=free_port(), web_port=free_port())
-    recording, where = views.open_recording(sink, recording_id="test-serve")
+    sink = sinks.SinkConfig(kind="serve", grpc_port=free_port(), web_port=free_port())
+    recording, where = sinks.open_recording(sink, recording_id="test-serve")
     assert f":{sink.grpc_port}" in where and f"http://localhost:{sink.web_port}" in where
     with socket.create_connection(("127.0.0.1", sink.web_port), timeout=5.0):
         pass
     recording.log("x", rr.Scalars(1.0))
-    views.close_recording(recording)
+    sinks.close_recording(recording)
 
 
 def blueprint_views(node):
@@ -281,21 +282,20 @@ def shown_by(view, path: str) -> bool:
 
 
 def test_blueprint_shows_every_logged_entity_in_a_view_of_the_right_kind():
-    layout = views.blueprint()
+    layout = sinks.blueprint()
     all_views = list(blueprint_views(layout.root_container))
+    e = entities
     expected = {
-        rrb.TimeSeriesView: (views.DISPLACEMENT, views.SLOPE, views.FORCE, views.GAIN_A,
-                             views.GAIN_B, views.PREDICTED_A, views.BRACKET_LOWER,
-                             views.BRACKET_UPPER, views.GROWTH_RATE, f"{views.FREQUENCY}/0"),
-        rrb.Spatial2DView: (views.HEALTHY_BOUNDARY, f"{views.MEASURED_POINTS}/healthy",
-                            f"{views.MEASURED_INTERVALS}/healthy", views.DAMAGED_BOUNDARY,
-                            f"{views.AMPLITUDE}/healthy", f"{views.PHASE_PORTRAIT}/healthy",
-                            views.DEFLECTION, *(f"{root}/axes/x_ticks" for root in (
-                                views.AB_PLANE, views.PHASE_PORTRAIT, views.AMPLITUDE,
-                                views.PANEL))),
-        rrb.BarChartView: (views.DAMAGE_LEVELS, views.DAMAGE_UNIDENTIFIABLE, views.DAMAGE_BEST),
-        rrb.TextLogView: (views.SCHEDULER_EVENTS, views.PLANT_EVENTS, views.CONTROLLER_EVENTS,
-                          views.BOUNDARY_EVENTS, views.DETECTOR_EVENTS, views.MONITOR_EVENTS),
+        rrb.TimeSeriesView: (e.DISPLACEMENT, e.SLOPE, e.FORCE, e.GAIN_A, e.GAIN_B, e.PREDICTED_A,
+                             e.BRACKET_LOWER, e.BRACKET_UPPER, e.GROWTH_RATE, f"{e.FREQUENCY}/0"),
+        rrb.Spatial2DView: (e.HEALTHY_BOUNDARY, f"{e.MEASURED_POINTS}/healthy",
+                            f"{e.MEASURED_INTERVALS}/healthy", e.DAMAGED_BOUNDARY,
+                            f"{e.AMPLITUDE}/healthy", f"{e.PHASE_PORTRAIT}/healthy",
+                            e.DEFLECTION, *(f"{root}/axes/x_ticks" for root in (
+                                e.AB_PLANE, e.PHASE_PORTRAIT, e.AMPLITUDE, e.PANEL))),
+        rrb.BarChartView: (e.DAMAGE_LEVELS, e.DAMAGE_UNIDENTIFIABLE, e.DAMAGE_BEST),
+        rrb.TextLogView: (e.SCHEDULER_EVENTS, e.PLANT_EVENTS, e.CONTROLLER_EVENTS,
+                          e.BOUNDARY_EVENTS, e.DETECTOR_EVENTS, e.MONITOR_EVENTS),
     }
     for kind, paths in expected.items():
         for path in paths:
@@ -311,9 +311,9 @@ def test_boundary_jobs_report_results_and_errors_without_raising():
             raise ValueError("no Hopf point")
         return [(-1.0, 0.0), (-2.0, 1.0)]
 
-    jobs = views.BoundaryJobs(compute)
-    jobs.submit(views.BoundaryRequest(label="good"))
-    jobs.submit(views.BoundaryRequest(label="bad"))
+    jobs = boundary_jobs.BoundaryJobs(compute)
+    jobs.submit(boundary_jobs.BoundaryRequest(label="good"))
+    jobs.submit(boundary_jobs.BoundaryRequest(label="bad"))
     (good, status_good, points), (bad, status_bad, message) = jobs.poll()
     assert (good.label, status_good, points) == ("good", "ok", [(-1.0, 0.0), (-2.0, 1.0)])
     assert (bad.label, status_bad, message) == ("bad", "error", "ValueError: no Hopf point")
@@ -322,10 +322,10 @@ def test_boundary_jobs_report_results_and_errors_without_raising():
 
 def test_boundary_job_in_a_child_process_matches_the_core_in_process():
     # m = 8, continuous loop: a fraction of a second, so the process round trip is what is tested.
-    request = views.BoundaryRequest(panel={"sections": 8}, control_period=0.0,
+    request = boundary_jobs.BoundaryRequest(panel={"sections": 8}, control_period=0.0,
                                     b_range=(-1.0, 1.0))
-    expected = views.compute_boundary(request)
-    jobs = views.BoundaryJobs()
+    expected = boundary_jobs.compute_boundary(request)
+    jobs = boundary_jobs.BoundaryJobs()
     jobs.submit(request)
     deadline = time.monotonic() + 30.0
     done = []

@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from bifmorph_msgs.msg import ActuatorCommand, SensorSample, SensorTrace
-from bifmorph_nodes import topics
 from bifmorph_nodes.core.validation import ParameterError
-from bifmorph_nodes.trace import TraceBuffer
+from bifmorph_nodes.ros import topics
+from bifmorph_nodes.ros.trace import TraceBuffer
 
 H = 0.001
 

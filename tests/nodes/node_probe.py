@@ -14,7 +14,7 @@ from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from bifmorph_nodes.testing import resolve_executable, ros_arguments
+from bifmorph_nodes.tools.testing import resolve_executable, ros_arguments
 
 #: Wall seconds allowed for one exchange with a node on this loaded 2-core machine.
 EXCHANGE_TIMEOUT = 60.0

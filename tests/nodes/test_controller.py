@@ -11,7 +11,7 @@ import math
 from rclpy.serialization import serialize_message
 
 from bifmorph_msgs.msg import ActuatorCommand, FeedbackGains, LoopLease, SensorSample
-from bifmorph_nodes import topics
+from bifmorph_nodes.ros import topics
 
 from .node_probe import assert_rejected, assert_start_up_refused
 

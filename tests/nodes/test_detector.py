@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 
 from bifmorph_msgs.msg import BoundaryPoint
-from bifmorph_nodes import topics
+from bifmorph_nodes.ros import topics
 
 from .node_probe import assert_rejected, assert_start_up_refused
 
@@ -51,7 +51,7 @@ def test_detector_refuses_bad_start_up_parameters(ros_domain_id):
 def test_a_failed_estimate_is_published_with_its_reason_and_the_detector_goes_on(
         node_process, probe):
     from bifmorph_msgs.msg import DamageEstimate
-    from bifmorph_nodes.detector_node import ESTIMATE_QOS
+    from bifmorph_nodes.nodes.detector import ESTIMATE_QOS
 
     detector = node_process("detector")
     detector.wait_for_graph("detector", publishers=[topics.ESTIMATE],

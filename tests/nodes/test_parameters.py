@@ -13,8 +13,8 @@ import pytest
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 
-from bifmorph_nodes.controller_node import ControllerNode
-from bifmorph_nodes.scheduler_node import SchedulerNode
+from bifmorph_nodes.nodes.controller import ControllerNode
+from bifmorph_nodes.nodes.scheduler import SchedulerNode
 
 
 def range_ends(node):

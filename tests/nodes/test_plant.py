@@ -13,9 +13,9 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
 from bifmorph_msgs.msg import ActuatorCommand, PlantStatus, SensorSample
-from bifmorph_nodes import topics
-from bifmorph_nodes.core.panel import PanelModel
-from bifmorph_nodes.core.sampled_plant import SampledPlant
+from bifmorph_nodes.core.loop.sampled_plant import SampledPlant
+from bifmorph_nodes.core.models.panel import PanelModel
+from bifmorph_nodes.ros import topics
 
 from .node_probe import assert_rejected, assert_start_up_refused
 

@@ -13,7 +13,7 @@ import time
 
 from bifmorph_msgs.msg import ActuatorCommand, DamageRegion, PlantStatus, SensorSample
 from bifmorph_msgs.srv import SetDamageScenario
-from bifmorph_nodes import topics
+from bifmorph_nodes.ros import topics
 
 H = 0.001
 #: 0.05 tau per wall second at h = 0.001: 50 samples per second.

@@ -14,7 +14,7 @@ from rclpy.parameter import Parameter
 
 from bifmorph_msgs.msg import FeedbackGains, LoopLease, SchedulerStatus, SensorSample
 from bifmorph_msgs.srv import StartSweep, StopSweep
-from bifmorph_nodes import topics
+from bifmorph_nodes.ros import topics
 
 from .node_probe import assert_rejected, assert_start_up_refused
 

@@ -292,7 +292,7 @@ def measure_probes(samples: list, gains: list, *, settle: float, dwell: float = 
     not at ``apply_from_step`` (a controller on loaded cores took gains up to
     ~1000 samples late, and a window from ``apply_from_step`` mixed two gains).
     """
-    from ..core.onset import estimate_modes
+    from ..core.analysis.onset import estimate_modes
 
     if not samples or not gains:
         return []
@@ -391,9 +391,9 @@ def reidentify(points: list[Point], recorded_points: list) -> EstimateSummary:
     The points become observations by the rule every consumer uses
     (:func:`core.identification.as_observations`, :func:`~core.identification.flag_unconfirmed`).
     """
+    from ..core.analysis.stability import SampledLoop
     from ..core.identification import as_observations, flag_unconfirmed, identify_panel_damage
-    from ..core.panel import PanelParameters
-    from ..core.stability import SampledLoop
+    from ..core.models.panel import PanelParameters
 
     reference = recorded_points[0]
     params = PanelParameters(sensor_location=reference.sensor_location,
@@ -419,7 +419,7 @@ def analyze_bag(bag: Bag, *, settle: float | None = None,
         when the bag holds a recorded estimate to compare with (it costs
         seconds per ``b``).
     """
-    from ..core.sweep import SweepConfig
+    from ..core.interrogation import SweepConfig
 
     defaults = SweepConfig()
     settle = defaults.settle if settle is None else settle

@@ -13,10 +13,10 @@ import json
 import math
 from dataclasses import asdict, replace
 
-from ..core.boundary import BoundaryPoint
-from ..core.panel import DamageRegion, PanelModel, PanelParameters
-from ..core.stability import CONTINUOUS, SampledLoop
-from ..core.two_dof import TwoDofModel, TwoDofParameters
+from ..core.analysis.boundary import BoundaryPoint
+from ..core.analysis.stability import CONTINUOUS, SampledLoop
+from ..core.models.panel import DamageRegion, PanelModel, PanelParameters
+from ..core.models.two_dof import TwoDofModel, TwoDofParameters
 from ..core.validation import ParameterError, require_positive
 
 #: Models the subcommands know.

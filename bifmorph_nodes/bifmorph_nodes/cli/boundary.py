@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.boundary import continue_boundary, hopf_point, pitchfork_point
+from ..core.analysis.boundary import continue_boundary, hopf_point, pitchfork_point
 from ..core.validation import ConvergenceError, require_int, require_real, require_sorted_finite
 from ._common import (
     add_json_argument,

@@ -60,8 +60,8 @@ def _add_summary_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from ..campaign.runner import run_campaign
-    from ..campaign.spec import load_spec, random_spec
+    from ..tools.campaign.runner import run_campaign
+    from ..tools.campaign.spec import load_spec, random_spec
 
     if (args.spec is None) == (args.random is None):
         raise ParameterError("give either SPEC.yaml or --random N")
@@ -80,9 +80,9 @@ def summary(args) -> int:
 
 
 def _summarize(directory: Path, args, account: dict | None) -> int:
-    from ..campaign.plots import write_plots
-    from ..campaign.store import RESULTS_FILE, read_results
-    from ..campaign.summary import format_summary, summarize
+    from ..tools.campaign.plots import write_plots
+    from ..tools.campaign.store import RESULTS_FILE, read_results
+    from ..tools.campaign.summary import format_summary, summarize
 
     path = directory / RESULTS_FILE
     if not path.exists():

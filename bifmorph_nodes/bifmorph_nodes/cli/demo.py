@@ -22,11 +22,11 @@ import os
 import time
 from pathlib import Path
 
-from ..core.boundary import hopf_point
-from ..core.panel import DamageRegion, PanelModel, PanelParameters
-from ..core.stability import SampledLoop
+from ..core.analysis.boundary import hopf_point
+from ..core.analysis.stability import SampledLoop
+from ..core.models.panel import DamageRegion, PanelModel, PanelParameters
 from ..core.validation import ParameterError, require_positive, require_sorted_finite
-from ..scenarios import HEALTHY, installed_config_dir, scenario_damage, scenario_file
+from ..tools.scenarios import HEALTHY, installed_config_dir, scenario_damage, scenario_file
 from ._common import parse_damage
 
 #: Damaged scenario of a demo given neither ``--scenario`` nor ``--damage``.
@@ -116,7 +116,7 @@ def run(args) -> int:
     b_values = list(require_sorted_finite("--b", args.b_values))
     period = require_positive("--period", args.period)
     runs = {HEALTHY: (), **damaged_runs(args)}
-    from ..session import run_interrogation  # ROS is needed only from here on
+    from ..tools.session import run_interrogation
 
     out = args.output_dir.resolve()
     out.mkdir(parents=True, exist_ok=True)

@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.boundary import continue_boundary, hopf_point
+from ..core.analysis.boundary import continue_boundary, hopf_point
+from ..core.analysis.stability import SampledLoop
 from ..core.identification import PAPER_SIGMA_A, PAPER_TRUE_K, monte_carlo_two_dof
-from ..core.panel import PanelModel, PanelParameters, section_damage
-from ..core.stability import SampledLoop
-from ..core.two_dof import TwoDofParameters, hopf_a_and_sensitivity, hopf_boundary_a
+from ..core.models.panel import PanelModel, PanelParameters, section_damage
+from ..core.models.two_dof import TwoDofParameters, hopf_a_and_sensitivity, hopf_boundary_a
 from ..core.validation import ParameterError
 from ._common import DEFAULT_PERIOD, add_json_argument, dump_json, format_table
 
@@ -151,7 +151,7 @@ def two_dof_results() -> tuple[list[dict], dict, dict]:
 
 def write_figures(output_dir: Path, curves: dict, noisy_points: dict) -> dict[str, str]:
     """Figs. 3, 4, 5, 8, 13, 14 into ``output_dir``; returns ``key -> path``."""
-    from .. import figures  # matplotlib only when figures are drawn
+    from ..views import figures
 
     out = {key: output_dir / name for key, name in FIGURE_FILES.items()}
     figures.figure_3(out["fig3"])

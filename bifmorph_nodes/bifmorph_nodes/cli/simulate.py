@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.criticality import kicked_state
-from ..core.feedback import FeedbackLaw
-from ..core.integrator import ClosedLoopIntegrator
-from ..core.loop_simulation import SampledLoopSimulation
+from ..core.analysis.criticality import kicked_state
+from ..core.loop.feedback import FeedbackLaw
+from ..core.loop.integrator import ClosedLoopIntegrator
+from ..core.loop.simulation import SampledLoopSimulation
 from ..core.validation import BifmorphError, ParameterError, require_positive, require_real
 from ._common import (
     add_json_argument,

@@ -1,1 +1,0 @@
-"""Benchmarks of the numerical core, runnable as ``python -m bifmorph_nodes.bench.<name>``."""

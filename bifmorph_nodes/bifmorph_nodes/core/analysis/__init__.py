@@ -1,0 +1,1 @@
+"""Analysis of the loop: stability, boundaries, criticality, and onset from measured signals."""

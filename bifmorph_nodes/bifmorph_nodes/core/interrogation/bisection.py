@@ -1,0 +1,143 @@
+"""Bisection: safeguarded regula falsi on the growth rate between a stable and an unstable probe."""
+from __future__ import annotations
+
+import math
+
+from ..analysis.onset import JumpDetector
+from .config import BRACKET_GUARD, CLOSE_FRACTION, PROBE_OVERSHOOT, SECANT_SPAN
+from .events import Event, Progress
+from .probing import normal_cdf
+from .safeguards import fallback_probe, mode_mismatch
+
+
+class BisectionMixin:
+    """Close the bracket on the growth rate's sign change (Illinois regula falsi, safeguarded)."""
+
+    def _bisect(self, events: list[Event]) -> None:
+        c = self.config
+        lo, hi = self._lower, self._upper
+        if lo is not None and hi is not None and \
+                abs(hi.a - lo.a) <= c.tolerance * max(abs(lo.a), abs(hi.a)):
+            self._bracketed(events)
+            return
+        if self._out_of_probes():
+            self._give_up("the probe budget ran out before the tolerance", events)
+            return
+        if hi is None and lo is not None and self._fallback is None and (
+                self._predicted is None or not self._ahead(self._predicted, lo.a)):
+            self._start_fallback(
+                "the flutter-margin prediction was not confirmed: "
+                f"a={lo.a:.6g} at or past it is stable", events)
+            return
+        self._begin_dwell(self._next_probe(), c.dwell, events)
+
+    def _root_estimate(self) -> float | None:
+        """The best estimate of the onset from the probes so far.
+
+        The secant through the two probes with the smallest ``|growth rate|``
+        when they lie within :data:`SECANT_SPAN` tolerances of each other (the
+        growth rate is close to linear there); otherwise the flutter-margin
+        prediction, since the growth rate bends sharply within ~1 % of the
+        onset and a secant from far points overshoots.
+        """
+        finite = [p for p in self._probes if math.isfinite(p.growth_rate)]
+        near = sorted(finite, key=lambda p: abs(p.growth_rate))[:2]
+        root = None
+        if len(near) == 2 and near[0].growth_rate != near[1].growth_rate:
+            p, q = near
+            if abs(q.a - p.a) <= SECANT_SPAN * self.config.tolerance * abs(p.a):
+                root = p.a - p.growth_rate * (q.a - p.a) / (q.growth_rate - p.growth_rate)
+            elif self._predicted is None:
+                root = p.a - p.growth_rate * (q.a - p.a) / (q.growth_rate - p.growth_rate)
+            else:
+                root = self._predicted
+        return root if root is not None and math.isfinite(root) else None
+
+    def _next_probe(self) -> float:
+        """Where to probe next: close the bracket to the tolerance with confident ends.
+
+        The root is estimated by the secant through the probes nearest it
+        (safeguarded: inside a known bracket, else Illinois regula falsi on
+        its ends, bisection when that stalls). A probe meant to close the
+        bracket from one side is put as far from the root as the tolerance
+        allows, so its growth rate is as large, and its sign as sure, as possible.
+        """
+        c = self.config
+        d = c.direction
+        lo, hi = self._lower, self._upper
+        root = self._root_estimate()
+        if lo is not None and hi is not None:
+            low, high = sorted((lo.a, hi.a))
+            guard = BRACKET_GUARD * (high - low)
+            if abs(self._kept_side) >= 3:  # one end kept three times: bisect
+                return 0.5 * (lo.a + hi.a)
+            if root is None or not low + guard <= root <= high - guard:
+                s_lo, s_hi = lo.growth_rate, hi.growth_rate
+                if self._kept_side >= 2:  # lower end replaced twice: the upper one is stale
+                    s_hi /= 2 ** (self._kept_side - 1)
+                elif self._kept_side <= -2:
+                    s_lo /= 2 ** (-self._kept_side - 1)
+                root = lo.a - s_lo * (hi.a - lo.a) / (s_hi - s_lo)
+        elif root is None:
+            known = lo if lo is not None else hi
+            root = known.a + (c.a_step if lo is not None else -c.a_step) * 0.1
+        span = c.tolerance * abs(root)
+        up = root + d * PROBE_OVERSHOOT * span
+        if lo is not None and self._ahead(lo.a + d * CLOSE_FRACTION * span, up):
+            up = lo.a + d * CLOSE_FRACTION * span
+        down = root - d * PROBE_OVERSHOOT * span
+        if hi is not None and self._ahead(down, hi.a - d * CLOSE_FRACTION * span):
+            down = hi.a - d * CLOSE_FRACTION * span
+        if hi is None:
+            if lo is None:
+                return up
+            if self._fallback is not None:
+                last = self._probes[-1].a  # past lo when its sign was in doubt
+                base = last if self._ahead(last, lo.a) else lo.a
+                return fallback_probe(base, c.fallback_step, d)
+            bound = fallback_probe(lo.a, c.trust_region, d)
+            if not self._ahead(up, lo.a):
+                up = lo.a + d * CLOSE_FRACTION * span
+            return bound if self._ahead(up, bound) else up
+        if lo is None:
+            return down
+        # both ends known but too far apart: the side that leaves the narrower bracket
+        candidate = down if abs(hi.a - down) <= abs(up - lo.a) else up
+        low, high = sorted((lo.a, hi.a))
+        guard = BRACKET_GUARD * (high - low)
+        return min(max(candidate, low + guard), high - guard)
+
+    def _bracketed(self, events: list[Event]) -> None:
+        c = self.config
+        lo, hi = self._lower, self._upper
+        mismatch = mode_mismatch(lo.pair, hi.frequency, tolerance=c.mode_tolerance)
+        if mismatch is not None:  # a point needs one mode on both sides of its bracket
+            self._give_up(f"the bracket's unstable end is another mode: {mismatch}", events)
+            return
+        low, high = sorted((lo.a, hi.a))
+        self._onset = self._root_estimate()
+        if self._onset is None or not low <= self._onset <= high:
+            self._onset = lo.a - lo.growth_rate * (hi.a - lo.a) / (hi.growth_rate - lo.growth_rate)
+        events.append(Progress(
+            f"b={self._b:g}: onset bracketed in [{lo.a:.6g}, {hi.a:.6g}], "
+            f"interpolated a={self._onset:.6g}"))
+        a_confirm = hi.a + c.direction * c.confirm_offset * abs(hi.a)
+        if c.subcritical:
+            self._enter("confirming", f"waiting for the jump at a={a_confirm:.6g}", events)
+            events.append(self._command(a_confirm, kick_scale=c.confirm_kick_scale))
+            self._confirm_start = self._time
+            # the jump is measured against the small responses of the bracketing probes
+            self._detector = JumpDetector(self._block_samples(hi.frequency),
+                                          min_amplitude=c.jump_amplitude,
+                                          reference=max(lo.peak, hi.peak))
+            self._jump_time = None
+        else:
+            self._enter("confirming", f"measuring the growth rate at a={a_confirm:.6g}", events)
+            self._begin_dwell(a_confirm, c.dwell, events)
+
+    def _confidence(self) -> float:
+        lo, hi = self._lower, self._upper
+        tiny = 1e-12
+        z_lo = -lo.growth_rate / max(lo.error, tiny)
+        z_hi = hi.growth_rate / max(hi.error, tiny)
+        return float(normal_cdf(z_lo) * normal_cdf(z_hi))

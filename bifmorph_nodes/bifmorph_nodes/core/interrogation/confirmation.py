@@ -1,0 +1,62 @@
+"""Confirmation: a point is published only once the far side of its bracket is shown unstable."""
+from __future__ import annotations
+
+from .events import BoundaryFound, Event, MeasuredBoundaryPoint, Progress
+from .probing import Probe
+
+
+class ConfirmationMixin:
+    """Confirm a bracket (a subcritical jump, or growth past it) and publish the point."""
+
+    def _point(self, *, amplitude: float, subcritical: bool, confirmed: bool,
+               frequency: float) -> MeasuredBoundaryPoint:
+        lo, hi = self._lower, self._upper
+        low, high = sorted((lo.a, hi.a))
+        return MeasuredBoundaryPoint(
+            a=self._onset, b=self._b, a_lower=low, a_upper=high,
+            confidence_level=self._confidence(), frequency=frequency, amplitude=amplitude,
+            subcritical=subcritical, confirmed=confirmed, strategy="margin",
+            probes=self._measured, sim_time=self._time - self._b_start)
+
+    def _confirm_jump(self, w: float, events: list[Event]) -> None:
+        c = self.config
+        detector = self._detector
+        if self._time - self._confirm_start < c.settle:
+            return
+        detector.update(w)
+        if detector.fired and self._jump_time is None:
+            self._jump_time = self._time
+            events.append(Progress(f"b={self._b:g}: jump to |w|={detector.amplitude:.3g} "
+                                   f"after {self._time - self._confirm_start:.3g} time units"))
+        peaks = detector.block_peaks
+        if self._jump_time is not None:
+            settled = len(peaks) >= 3 and abs(peaks[-1] - peaks[-2]) <= 0.02 * peaks[-1] \
+                and abs(peaks[-2] - peaks[-3]) <= 0.02 * peaks[-1]
+            if settled or self._time - self._jump_time >= c.confirm_duration:
+                self._finish_point(self._point(
+                    amplitude=peaks[-1], subcritical=True, confirmed=True,
+                    frequency=self._upper.frequency), events)
+        elif self._time - self._confirm_start >= c.confirm_duration:
+            events.append(Progress(f"b={self._b:g}: no jump within {c.confirm_duration:g} "
+                                   f"time units past the bracket"))
+            self._finish_point(self._point(
+                amplitude=detector.amplitude, subcritical=False, confirmed=False,
+                frequency=self._upper.frequency), events)
+
+    def _confirm_growth(self, probe: Probe, events: list[Event]) -> None:
+        confirmed = probe.growth_rate > 0
+        if not confirmed:
+            events.append(Progress(f"b={self._b:g}: growth rate {probe.growth_rate:+.5f} past "
+                                   f"the bracket is not positive"))
+        amplitude = max((m.amplitudes[0] for m in probe.pair), default=0.0)
+        self._finish_point(self._point(
+            amplitude=amplitude, subcritical=False, confirmed=confirmed,
+            frequency=self._upper.frequency), events)
+
+    def _finish_point(self, point: MeasuredBoundaryPoint, events: list[Event]) -> None:
+        self.points.append(point)
+        events.append(BoundaryFound(point))
+        events.append(Progress(
+            f"b={point.b:g}: boundary point a={point.a:.6g} in [{point.a_lower:.6g}, "
+            f"{point.a_upper:.6g}] after {point.sim_time:.3g} time units, {point.probes} probes"))
+        self._start_recovery(events)

@@ -1,0 +1,1 @@
+"""The closed loop: feedback law, controller, integrator, sampling, sensor noise, simulation."""

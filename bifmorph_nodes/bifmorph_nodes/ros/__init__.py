@@ -1,0 +1,1 @@
+"""ROS glue: parameters, the node main loop, message conversions, wire layouts, topic names."""

@@ -1,0 +1,75 @@
+"""The ``main`` every node shares: init, spin, clean shutdown.
+
+Follows demo_nodes_py (``finally`` destroys the node and shuts rclpy down,
+so Ctrl-C and SIGTERM both finish files and release DDS resources), with
+one difference: SIGINT and SIGTERM only ask the spin loop to stop. Raising
+``KeyboardInterrupt`` from the handler, as Python's default one does, lands
+in whatever callback is running: rclpy's EventsExecutor then logs "[FATAL]
+Exception in 'timers' callback: KeyboardInterrupt" with a traceback, and a
+second Ctrl-C inside pybind11 aborted the process (exit -6) or cut
+``destroy_node`` short (the recorder finishing its file). Once stopping,
+further Ctrl-C are ignored. Stopping takes at most one callback plus
+:data:`SIGNAL_POLL`; exit code 0. An invalid start-up parameter ends the
+process with exit code 2 and one line.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+
+import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from ..core.validation import ParameterError
+
+#: Longest wait inside one spin: with rclpy's own signal handlers off, a
+#: signal is handled by Python when the wait returns, so this bounds how long
+#: Ctrl-C or SIGTERM takes to be noticed (after the callback that is running).
+SIGNAL_POLL = 0.1
+#: ``BIFMORPH_EXECUTOR=single`` selects rclpy's SingleThreadedExecutor. The default
+#: is rclpy's (experimental in Jazzy) EventsExecutor: measured here, it runs the
+#: lockstep plant-controller loop 2-3.5x faster (e.g. 954-1609 vs 462-472 steps/s).
+#: A node class with ``events_executor = False`` always gets the SingleThreadedExecutor
+#: (the recorder and the monitor take messages from their subscriptions themselves,
+#: which the EventsExecutor does not support: "null argument to internal routine").
+EXECUTOR_ENV = "BIFMORPH_EXECUTOR"
+
+
+def run_node(node_class, args=None) -> int:
+    """Create ``node_class()``, spin it until shutdown, return the exit code."""
+    # rclpy's own handlers would shut the context down before destroy_node could
+    # log or publish its last words; a flag keeps it valid
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop_requested = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):  # SIGTERM ends the spin like Ctrl-C
+        signal.signal(signum, lambda signum, frame: stop_requested.set())
+    node = None
+    code = 0
+    try:
+        node = node_class()
+        single = os.environ.get(EXECUTOR_ENV) == "single" or \
+            not getattr(node_class, "events_executor", True)
+        executor = SingleThreadedExecutor() if single else EventsExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not stop_requested.is_set():
+            executor.spin_once(timeout_sec=SIGNAL_POLL)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # a node's own KeyboardInterrupt (the monitor's guards), or rclpy shut down
+    except (ParameterError, InvalidParameterValueException,
+            InvalidParameterTypeException) as error:
+        print(f"{node_class.__name__}: invalid parameter: {error}", file=sys.stderr)
+        code = 2
+    finally:
+        # a repeated Ctrl-C changes nothing now; ignored (not just flagged) because
+        # Python's finalization puts SIGINT back to its default, which kills the
+        # process with -2; SIGTERM still kills after shutdown, as an escalation should
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

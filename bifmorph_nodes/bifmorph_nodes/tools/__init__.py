@@ -1,0 +1,1 @@
+"""Tools over the nodes: launcher, sessions, soak, test helpers, scenarios, campaign, benches."""

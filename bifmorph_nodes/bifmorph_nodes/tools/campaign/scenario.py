@@ -1,0 +1,182 @@
+"""One campaign scenario: the sweep, the prediction and the estimate, as a JSON record.
+
+The same objects the nodes run: the scheduler node's sweep
+(:func:`.core.sweep.sampled_sweep_config`, :class:`.core.sweep.SweepScheduler`)
+driven by :func:`.core.sweep.run_sweep` against the plant and controller
+nodes' loop (:class:`.core.loop_simulation.SampledLoopSimulation`), and the
+detector's :class:`.core.identification.PanelDamageIdentifier`, built from the
+healthy panel and the loop of the points. The prediction is the Hopf point of
+the TRUE damaged panel on the same sampled loop (the plant's integrator, as
+``bifmorph demo`` predicts).
+"""
+from __future__ import annotations
+
+import functools
+import math
+import time
+from types import SimpleNamespace
+
+from ...core.analysis.boundary import hopf_point
+from ...core.analysis.stability import SampledLoop
+from ...core.identification import PanelDamageIdentifier
+from ...core.interrogation import (
+    BoundaryFound,
+    Progress,
+    SweepScheduler,
+    run_sweep,
+    sampled_sweep_config,
+)
+from ...core.loop.feedback import FeedbackLaw
+from ...core.loop.simulation import SampledLoopSimulation
+from ...core.models.panel import PanelModel
+from ...core.validation import BifmorphError, ParameterError
+from .spec import BASE_PANEL, Scenario
+
+#: A point "agrees" with the prediction within this relative error (issue 14, item 9).
+AGREEMENT_TOLERANCE = 1e-3
+#: The detector's stand-in for a confidence outside (0, 1) (detector_node._on_point).
+FALLBACK_CONFIDENCE = 0.95
+#: Half-width of the prediction's starting bracket around a measured point, relative:
+#: 30 times the 0.1 % the sweep locates a point to.
+PREDICTION_BRACKET = 0.03
+#: Identifiers kept per worker process, one per control period.
+IDENTIFIER_CACHE = 4
+
+
+@functools.lru_cache(maxsize=IDENTIFIER_CACHE)
+def worker_identifier(period: float, b_grid: tuple[float, ...]) -> PanelDamageIdentifier:
+    """The detector's identifier for loop ``h = period``, built once per worker process.
+
+    Its healthy quantities are computed for the whole ``b_grid`` in grid
+    order before first use: each ``b`` is solved from its nearest cached
+    neighbour, so a cache filled in the order scenarios happened to arrive
+    would make results depend on scheduling.
+    """
+    identifier = PanelDamageIdentifier(BASE_PANEL, SampledLoop(period))
+    for b in b_grid:
+        identifier.healthy_point(b)
+    return identifier
+
+
+def predicted_points(model: PanelModel, b_values, period: float,
+                     measured: dict | None = None) -> list[float | None]:
+    """Hopf ``a`` of ``model`` on the plant node's sampled loop at each ``b`` (None: none).
+
+    Where a point was measured at ``b`` (``measured[b]``), the solve starts
+    from a bracket of +-``PREDICTION_BRACKET`` around it, checked to be stable
+    at its near end and unstable at its far end (half the cost of the scan
+    from ``a = 0``); a bracket that fails the check falls back to the scan.
+    """
+    loop = SampledLoop(period, hold="integrator")
+    measured = measured or {}
+    out = []
+    for b in b_values:
+        bracket = None
+        if b in measured:
+            bracket = (measured[b] * (1 - PREDICTION_BRACKET),
+                       measured[b] * (1 + PREDICTION_BRACKET))
+        try:
+            try:
+                out.append(hopf_point(model, b, loop, a_bracket=bracket).a)
+            except ParameterError:  # the bracket does not straddle a crossing: scan
+                out.append(hopf_point(model, b, loop).a)
+        except BifmorphError:
+            out.append(None)
+    return out
+
+
+def run_scenario(scenario: Scenario, b_grid: tuple[float, ...], max_time: float) -> dict:
+    """Interrogate one scenario; returns its JSON-ready record (see README, Campaigns).
+
+    BLAS runs on one thread, as in a Dask worker (whose nanny sets
+    ``OPENBLAS_NUM_THREADS=1``): a threaded eigen solve may round differently,
+    and a serial run must give the parallel run's records.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _interrogate(scenario, b_grid, max_time)
+
+
+def _interrogate(scenario: Scenario, b_grid: tuple[float, ...], max_time: float) -> dict:
+    started = time.process_time()
+    period = scenario.control_period
+    model = PanelModel(scenario.panel())
+    simulation = SampledLoopSimulation(model, FeedbackLaw(0.0, 0.0), period,
+                                       sensor_noise=scenario.noise, seed=scenario.noise_seed,
+                                       enabled=False)
+    scheduler = SweepScheduler(sampled_sweep_config(period, b_values=scenario.b_values))
+    events = run_sweep(scheduler, simulation, max_time=max_time)
+    found = [e.point for e in events if isinstance(e, BoundaryFound)]
+    failures = [e.message for e in events
+                if isinstance(e, Progress) and "no boundary point" in e.message]
+    predicted = dict(zip(scenario.b_values, predicted_points(
+        model, scenario.b_values, period, {p.b: p.a for p in found}), strict=True))
+    points = [_point_record(p, predicted.get(p.b)) for p in found]
+    estimate, estimate_error = None, None
+    if found:
+        try:
+            result = worker_identifier(period, b_grid).identify(
+                [_as_detector_point(p) for p in found])
+            estimate = _estimate_record(result, scenario)
+        except BifmorphError as error:
+            estimate_error = f"{type(error).__name__}: {error}"
+    return _clean({
+        "index": scenario.index, "scenario": scenario.to_dict(),
+        "truth": {"damaged": any(d.level > 0 for d in scenario.damage),
+                  "station_level": scenario.station_level,
+                  "max_level": max((d.level for d in scenario.damage), default=0.0)},
+        "sweep": {"phase": scheduler.phase, "sim_time": simulation.time,
+                  "failures": failures},
+        "predicted": [predicted[b] for b in scenario.b_values],
+        "points": points, "estimate": estimate, "estimate_error": estimate_error,
+        "cpu_time": time.process_time() - started})
+
+
+def _as_detector_point(point) -> SimpleNamespace:
+    confidence = point.confidence_level
+    if not 0 < confidence < 1:  # as the detector node does (e.g. NaN from a ramp)
+        confidence = FALLBACK_CONFIDENCE
+    return SimpleNamespace(a=point.a, b=point.b, a_lower=point.a_lower, a_upper=point.a_upper,
+                           confidence_level=confidence, amplitude=point.amplitude)
+
+
+def _point_record(point, predicted: float | None) -> dict:
+    record = {"b": point.b, "a": point.a, "a_lower": point.a_lower, "a_upper": point.a_upper,
+              "confidence_level": point.confidence_level, "frequency": point.frequency,
+              "amplitude": point.amplitude, "confirmed": point.confirmed,
+              "probes": point.probes, "sim_time": point.sim_time, "predicted": predicted}
+    if predicted is not None:
+        error = (point.a - predicted) / abs(predicted)
+        record.update(relative_error=error, covered=point.a_lower <= predicted <= point.a_upper,
+                      agrees=abs(error) <= AGREEMENT_TOLERANCE)
+    return record
+
+
+def _estimate_record(result, scenario: Scenario) -> dict:
+    best = result.locations.index(result.best_location)
+    record = {"detected": result.damage_detected, "best_level": result.best_level,
+              "best_level_std": result.best_level_std, "best_location": result.best_location,
+              "best_location_std": result.best_location_std,
+              "identifiable": result.identifiable[best],
+              "consistent_set": list(result.identifiable_set),
+              "low_confidence": result.low_confidence, "boundary_shift": result.boundary_shift,
+              "residual": result.residual, "summary": result.summary}
+    if scenario.damage:
+        nearest = min(scenario.damage, key=lambda d: abs(d.location - result.best_location))
+        record.update(location_error=result.best_location - nearest.location,
+                      level_error=result.best_level - nearest.level)
+    if scenario.station_level > 0:
+        record["station_level_error"] = result.best_level - scenario.station_level
+    return record
+
+
+def _clean(value):
+    """NaN and inf as None (JSON has neither); tuples as lists."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
