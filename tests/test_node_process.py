@@ -189,6 +189,9 @@ def test_params_file_is_passed(node_process, tmp_path):
 
 def test_wait_for_graph_names_what_is_missing(node_process, tmp_path):
     talker = node_process(write_script(tmp_path, 'talker', TALKER))
+    # seen first with a generous timeout (discovery is slow on a loaded machine), so the short
+    # wait below can only fail on the publisher that is never there
+    talker.wait_for_graph('probe_talker', publishers=['/chatter'], timeout=20.0)
     with pytest.raises(NodeProcessError) as raised:
         talker.wait_for_graph('probe_talker', publishers=['/chatter', '/not_published'],
                               timeout=3.0)

@@ -27,11 +27,11 @@ B_VALUES = [0.0]
 SCHEDULER_DELAY = 0.0005
 SLOW_SCHEDULER = f"""
 import time
-from bifmorph_nodes import scheduler_node
+from bifmorph_nodes.nodes.scheduler import SchedulerNode
 from bifmorph_nodes.ros.node_main import run_node
 
 
-class SlowScheduler(scheduler_node.SchedulerNode):
+class SlowScheduler(SchedulerNode):
     def _on_sample(self, msg):
         time.sleep({SCHEDULER_DELAY})
         super()._on_sample(msg)
