@@ -30,6 +30,7 @@ from ..validation import (
     require_choice,
     require_int,
     require_positive,
+    require_range,
     require_real,
     require_sorted_finite,
 )
@@ -94,6 +95,9 @@ class BoundaryPoint:
         point moving away from 0 (+2 for a Hopf point met from a stable origin).
     amplitude : float or None
         Limit-cycle amplitude of ``y1`` at the point, when known.
+    station : float or None
+        Position of the collocated sensor/actuator the point was found with
+        (:mod:`.stations`); None for a plant without one (2-DOF, SDOF).
     """
 
     kind: str
@@ -106,6 +110,7 @@ class BoundaryPoint:
     loop: Loop
     unstable_change: int
     amplitude: float | None = None
+    station: float | None = None
 
     def __post_init__(self):
         require_choice("kind", self.kind, POINT_KINDS)
@@ -124,6 +129,8 @@ class BoundaryPoint:
                            require_int("unstable_change", self.unstable_change))
         if self.amplitude is not None:
             require_positive("amplitude", self.amplitude, allow_zero=True)
+        if self.station is not None:
+            require_range("station", self.station, 0.0, 1.0, low_open=True, high_open=True)
 
 
 def _kind_of(mats: LoopMatrices, crit: CriticalEigenvalue) -> str:
