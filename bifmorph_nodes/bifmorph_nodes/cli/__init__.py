@@ -13,7 +13,7 @@ import sys
 from ..core.validation import BifmorphError, ParameterError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-SUBCOMMANDS = ("boundary", "simulate", "identify", "paper", "bag", "demo", "campaign")
+SUBCOMMANDS = ("boundary", "simulate", "identify", "paper", "bag", "demo", "campaign", "plan")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -21,6 +21,7 @@ from dataclasses import replace
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.linalg import splu
 
 from ..models.panel import PanelModel
 from ..models.stations import station_of
@@ -179,3 +180,39 @@ def level_sensitivities(panel: PanelModel, point: BoundaryPoint) -> np.ndarray:
     """
     per_ratio = boundary_sensitivities(panel, point, stiffness_ratio_operator(panel))
     return -panel.stiffness_ratio * per_ratio
+
+
+def static_pitchfork(panel: PanelModel, b: float) -> tuple[float, np.ndarray]:
+    """The pitchfork ``a*`` at ``b`` and its ``d a* / d level`` at every node, from statics.
+
+    At ``lambda = 0`` (Eq. (4)) ``L w + B (a y1 + b y2) = 0`` has a nonzero
+    solution when ``1 + a g1 + b g2 = 0`` with the static gain ``g = C L^-1 B``;
+    with ``dL/dS_j = E_j R`` (:func:`stiffness_ratio_operator`),
+    ``dg / dS_j = -(C L^-1 e_j)(R L^-1 B)_j``. Two sparse solves and no
+    eigenvalues: what the planner evaluates on its whole grid. The point is the
+    same on every loop; whether it is the *first* crossing is not checked here
+    (:func:`first_boundary` does).
+
+    Returns
+    -------
+    (float, ndarray (dof,))
+        ``a*`` and ``d a* / d level`` (as :func:`level_sensitivities`).
+
+    Raises
+    ------
+    ConvergenceError
+        If the static gain to ``y1`` vanishes (no pitchfork at this ``b``).
+    """
+    if not isinstance(panel, PanelModel):
+        raise ParameterError(f"panel must be a PanelModel, got {type(panel).__name__}")
+    b = require_real("b", b)
+    lu = splu(panel.stiffness_operator.tocsc())
+    response = lu.solve(panel.input_vector)                   # L^-1 B
+    adjoint = lu.solve(panel.output_matrix.T.copy(), trans="T").T  # rows C L^-1
+    gain = panel.output_matrix @ response
+    if abs(gain[0]) < 1e-14 * max(1.0, abs(gain[1])):
+        raise ConvergenceError(f"no pitchfork at b = {b:g}: the static gain to y1 vanishes")
+    a = float(-(1.0 + b * gain[1]) / gain[0])
+    dgain = -adjoint * (stiffness_ratio_operator(panel) @ response)[None, :]  # (2, dof)
+    da_dratio = -(a * dgain[0] + b * dgain[1]) / gain[0]
+    return a, -panel.stiffness_ratio * da_dratio
