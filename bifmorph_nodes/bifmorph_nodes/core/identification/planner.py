@@ -52,6 +52,7 @@ from scipy import stats
 
 from ..analysis.stability import Loop, SampledLoop, loop_matrices
 from ..analysis.station_boundary import static_pitchfork
+from ..interrogation.config import DEFAULT_TOLERANCE
 from ..models.panel import PanelParameters
 from ..models.stations import Station, station_plant
 from ..validation import (
@@ -65,9 +66,6 @@ from ..validation import (
 from .observations import MAX_INTERVAL_Z
 from .results import default_candidate_locations
 
-#: The sweep's default relative tolerance (interrogation.config.DEFAULT_TOLERANCE): one
-#: budget unit.
-DEFAULT_TOLERANCE = 1e-3
 #: Tolerances offered per point: the default and two halvings (cost 1, 2, 4).
 DEFAULT_TOLERANCES = (1e-3, 5e-4, 2.5e-4)
 #: ``b`` values offered: the range over which issue 15 measured the reshaping (-10 ... 10).
@@ -96,7 +94,8 @@ def sigma_of(a: float, tolerance: float) -> float:
 
 
 def point_cost(tolerance: float) -> float:
-    """Budget units of one point at ``tolerance`` (1 at the sweep's default)."""
+    """Budget units of one point at ``tolerance`` (1 at the sweep's default,
+    :data:`.interrogation.config.DEFAULT_TOLERANCE`)."""
     return DEFAULT_TOLERANCE / tolerance
 
 
