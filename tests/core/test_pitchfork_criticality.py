@@ -21,7 +21,7 @@ from bifmorph_nodes.core.analysis.pitchfork_criticality import (
     recommended_law,
     subcritical_pitchfork_law,
 )
-from bifmorph_nodes.core.analysis.stability import CONTINUOUS, SampledLoop
+from bifmorph_nodes.core.analysis.stability import CONTINUOUS
 from bifmorph_nodes.core.loop.feedback import FeedbackLaw
 from bifmorph_nodes.core.models.panel import PanelParameters
 from bifmorph_nodes.core.models.sdof import SdofModel, SdofParameters
@@ -36,7 +36,7 @@ WINDOW = 5.0
 @pytest.fixture(scope="module")
 def quarter():
     plant = station_plant(PanelParameters(), 0.25)
-    return plant, pitchfork_point(plant, 0.0, SampledLoop(0.0005, hold="integrator"))
+    return plant, pitchfork_point(plant, 0.0, CONTINUOUS)
 
 
 def settle(plant, law, a, state):
