@@ -20,6 +20,7 @@ from bifmorph_nodes.core.analysis.station_boundary import (
     boundary_sensitivities,
     first_boundary,
     level_sensitivities,
+    predicted_boundary,
 )
 from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters, section_damage
 from bifmorph_nodes.core.models.stations import (
@@ -188,3 +189,19 @@ def test_boundary_sensitivities_refuse_other_kinds(quarter):
                          CONTINUOUS, 0)
     with pytest.raises(ParameterError, match="Hopf or pitchfork"):
         boundary_sensitivities(quarter, fold, np.eye(quarter.dof))
+
+
+def test_predicted_boundary_of_one_observation():
+    params = PanelParameters()
+    point, slope = predicted_boundary(params, Station(0.25), 0.0, "pitchfork")
+    assert point.kind == "pitchfork" and point.station == 0.25
+    assert point.a == pytest.approx(PITCHFORK_QUARTER, abs=2e-4)
+    np.testing.assert_allclose(slope, level_sensitivities(station_plant(params, 0.25), point),
+                               rtol=1e-6, atol=1e-6 * np.abs(slope).max())
+    coarse = PanelParameters(sections=40)
+    hopf, slope = predicted_boundary(coarse, 0.5, 0.0, "hopf")
+    assert hopf.kind == "hopf" and hopf.station == 0.5 and hopf.a < 0
+    # damage on the station's node moves flutter by about its level (NOTES: -9.95 % for 10 %)
+    assert -1.2 < slope[node(0.5, 40)] / hopf.a < -0.8
+    with pytest.raises(ParameterError, match="kind"):
+        predicted_boundary(params, 0.5, 0.0, "fold")

@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from ..models.panel import PanelModel
-from ..models.stations import station_of
+from ..models.stations import station_of, station_plant
 from ..validation import (
     ConvergenceError,
     ParameterError,
@@ -216,3 +216,44 @@ def static_pitchfork(panel: PanelModel, b: float) -> tuple[float, np.ndarray]:
     dgain = -adjoint * (stiffness_ratio_operator(panel) @ response)[None, :]  # (2, dof)
     da_dratio = -(a * dgain[0] + b * dgain[1]) / gain[0]
     return a, -panel.stiffness_ratio * da_dratio
+
+
+def predicted_boundary(params, station, b: float, kind: str, loop: Loop = CONTINUOUS,
+                       ) -> tuple[BoundaryPoint, np.ndarray]:
+    """The healthy point of one observation ``(station, b, kind)`` and its ``d a* / d level``.
+
+    What a damage map needs per observation: ``'pitchfork'`` from
+    :func:`.boundary.pitchfork_point` (exact; ``status`` says whether it is the
+    first crossing) with :func:`static_pitchfork`'s sensitivities; ``'hopf'``
+    from :func:`first_boundary` at ``a < 0`` with :func:`level_sensitivities`.
+
+    Parameters
+    ----------
+    params : PanelParameters
+        The healthy panel (its sensor/actuator locations are replaced by the station's).
+    station : Station or float
+    b : float
+    kind : {'hopf', 'pitchfork'}
+    loop : ContinuousLoop or SampledLoop
+
+    Returns
+    -------
+    (BoundaryPoint, ndarray (dof,))
+        The point (with ``station``) and ``d a* / d level`` at every interior node.
+
+    Raises
+    ------
+    ConvergenceError
+        If there is no such point, or (``'hopf'``) the first instability at ``a < 0``
+        is not a Hopf point.
+    """
+    kind = require_choice("kind", kind, BOUNDARY_KINDS)
+    plant = station_plant(params, station)
+    if kind == "pitchfork":
+        point = replace(pitchfork_point(plant, b, loop), station=station_of(plant))
+        return point, static_pitchfork(plant, b)[1]
+    point = first_boundary(plant, b, loop, direction=-1)
+    if point.kind != "hopf":
+        raise ConvergenceError(f"no Hopf point first at a < 0 for station {station_of(plant):g}, "
+                               f"b = {b:g}: the first crossing is a {point.kind}")
+    return point, level_sensitivities(plant, point)
