@@ -42,7 +42,7 @@ def register(subparsers) -> None:
                         metavar="B", help="b values offered (default %(default)s)")
     parser.add_argument("--station-grid", type=float, nargs="+",
                         default=list(DEFAULT_STATION_GRID), metavar="X",
-                        help="station positions offered (default every 1/16)")
+                        help="station positions offered (default every 1/20)")
     parser.add_argument("--tolerances", type=float, nargs="+", default=list(DEFAULT_TOLERANCES),
                         metavar="T", help="sweep tolerances offered (default %(default)s)")
     parser.add_argument("--sections", type=int, default=DEFAULT_SECTIONS,

@@ -70,8 +70,9 @@ from .results import default_candidate_locations
 DEFAULT_TOLERANCES = (1e-3, 5e-4, 2.5e-4)
 #: ``b`` values offered: the range over which issue 15 measured the reshaping (-10 ... 10).
 DEFAULT_B_GRID = (-10.0, -5.0, 0.0, 5.0, 10.0)
-#: Station positions offered: every 1/16 of the panel (on the m = 80 grid, every 5th node).
-DEFAULT_STATION_GRID = tuple(k / 16 for k in range(1, 16))
+#: Station positions offered: every 1/20 of the panel (on the m = 80 grid every 4th node,
+#: so each station's node is also a candidate damage location).
+DEFAULT_STATION_GRID = tuple(k / 20 for k in range(1, 20))
 #: Damage level the separation test assumes (the issue's 10 % cases).
 REFERENCE_LEVEL = 0.1
 #: Candidates closer than this are not required to be told apart (the campaign's
