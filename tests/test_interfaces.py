@@ -23,25 +23,26 @@ MSGS_DIR = Path(__file__).resolve().parents[1] / 'bifmorph_msgs'
 #: Field names, in order, of every message (issue 2 and its design note).
 MESSAGE_FIELDS = {
     'SensorSample': ['header', 'step', 'sim_time', 'displacement', 'slope',
-                     'sensor_location', 'control_period'],
+                     'sensor_location', 'control_period', 'station_position'],
     'SensorTrace': ['header', 'first_step', 'first_time', 'control_period', 'sensor_location',
-                    'displacement', 'slope', 'force'],
+                    'displacement', 'slope', 'force', 'station_position'],
     'FeedbackGains': ['header', 'sequence', 'a', 'b', 'beta', 'gamma', 'force_limit',
-                      'enabled', 'kick_force', 'kick_samples', 'apply_from_step'],
+                      'enabled', 'kick_force', 'kick_samples', 'apply_from_step',
+                      'station_position'],
     'LoopLease': ['header', 'answer_before', 'gains_sequence'],
     'ActuatorCommand': ['header', 'step', 'force', 'requested_force', 'saturated', 'a', 'b',
-                        'beta', 'gamma', 'gains_sequence', 'law'],
+                        'beta', 'gamma', 'gains_sequence', 'law', 'station_position'],
     'PlantStatus': ['header', 'state', 'step', 'sim_time', 'mode', 'late_commands',
                     'stale_commands', 'rejected_commands', 'max_abs_displacement', 'fault',
                     'scenario'],
     'DeflectionShape': ['header', 'step', 'sim_time', 'x', 'w', 'velocity'],
     'SchedulerStatus': ['header', 'phase', 'strategy', 'a', 'b', 'b_index', 'b_count',
                         'points_found', 'growth_rate', 'frequencies', 'predicted_a', 'a_lower',
-                        'a_upper', 'message'],
+                        'a_upper', 'message', 'station_position'],
     'BoundaryPoint': ['header', 'kind', 'a', 'b', 'a_lower', 'a_upper', 'confidence_level',
                       'frequency', 'amplitude', 'subcritical', 'confirmed', 'scenario',
                       'control_period',
-                      'sensor_location', 'actuator_location', 'index'],
+                      'sensor_location', 'actuator_location', 'index', 'station_position'],
     'DamageRegion': ['location', 'width', 'level'],
     'DamageEstimate': ['header', 'method', 'status', 'reason', 'scenario', 'locations',
                        'levels', 'level_std', 'identifiable', 'best_location',
@@ -52,7 +53,8 @@ MESSAGE_FIELDS = {
 
 #: (request fields, response fields) of every service.
 SERVICE_FIELDS = {
-    'StartSweep': (['b_values', 'strategy', 'scenario'], ['success', 'message']),
+    'StartSweep': (['b_values', 'station_positions', 'strategy', 'scenario'],
+                   ['success', 'message']),
     'StopSweep': ([], ['success', 'message']),
     'ResetSweep': ([], ['success', 'message']),
     'SetDamageScenario': (['scenario', 'regions', 'sensor_location', 'actuator_location'],
@@ -61,7 +63,7 @@ SERVICE_FIELDS = {
 
 CONSTANTS = {
     'ActuatorCommand': {'LAW_FEEDBACK': 0, 'LAW_CUT': 1, 'LAW_REJECTED_INPUT': 2,
-                        'LAW_KICK': 3},
+                        'LAW_KICK': 3, 'LAW_MOVING': 4},
     'PlantStatus': {'STATE_RUNNING': 0, 'STATE_WAITING': 1, 'STATE_SAFE': 2,
                     'STATE_TRIPPED': 3, 'MODE_LOCKSTEP': 0, 'MODE_REAL_TIME': 1},
     'SchedulerStatus': {'PHASE_IDLE': 0, 'PHASE_APPROACHING': 1, 'PHASE_BISECTING': 2,
@@ -146,6 +148,18 @@ def test_message_constants(name):
     cls = message_type(name)
     for constant, value in CONSTANTS[name].items():
         assert getattr(cls, constant) == value, constant
+
+
+#: Messages that say which station they belong to, and what an unset field means
+#: (issue 15): the paper's single station at x = 1/2; gains default to "the station of
+#: each sample" (0, no position in (0, 1)).
+STATION_DEFAULTS = {'SensorSample': 0.5, 'SensorTrace': 0.5, 'ActuatorCommand': 0.5,
+                    'BoundaryPoint': 0.5, 'SchedulerStatus': 0.5, 'FeedbackGains': 0.0}
+
+
+@pytest.mark.parametrize('name', sorted(STATION_DEFAULTS))
+def test_station_defaults_mean_the_papers_single_station(name):
+    assert message_type(name)().station_position == STATION_DEFAULTS[name]
 
 
 def test_nan_survives_serialization():

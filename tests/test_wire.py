@@ -23,17 +23,19 @@ FRAME_IDS = ["", "p", "ab", "abc", "abcd", "panel", "sensor", "x_s=0.5", "actuat
 def random_sample(rng, frame_id: str) -> SensorSample:
     msg = SensorSample(step=int(rng.integers(0, 2 ** 63)) * 2 + 1,
                        **dict(zip(("sim_time", "displacement", "slope", "sensor_location",
-                                   "control_period"), rng.normal(size=5).tolist(), strict=True)))
+                                   "control_period", "station_position"),
+                                  rng.normal(size=6).tolist(), strict=True)))
     msg.header.stamp.sec, msg.header.stamp.nanosec = -7, 999_999_999
     msg.header.frame_id = frame_id
     return msg
 
 
 def random_command(rng, frame_id: str) -> ActuatorCommand:
-    a, b, beta, gamma, force, requested = rng.normal(size=6).tolist()
+    a, b, beta, gamma, force, requested, station = rng.normal(size=7).tolist()
     msg = ActuatorCommand(step=2 ** 64 - 1, force=force, requested_force=requested,
                           saturated=True, a=a, b=b, beta=beta, gamma=gamma,
-                          gains_sequence=2 ** 32 - 1, law=ActuatorCommand.LAW_KICK)
+                          gains_sequence=2 ** 32 - 1, law=ActuatorCommand.LAW_KICK,
+                          station_position=station)
     msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345
     msg.header.frame_id = frame_id
     return msg
@@ -65,16 +67,17 @@ def test_an_answer_built_on_a_samples_header_carries_its_stamp_and_frame(frame_i
     sample = random_sample(np.random.default_rng(1), frame_id)
     header, body = SAMPLE.decode(serialize_message(sample))
     answer = deserialize_message(
-        COMMAND.encode(header, body.step, 0.5, 0.75, False, -400.0, 0.0, 0.0, 0.0, 3, 0),
-        ActuatorCommand)
+        COMMAND.encode(header, body.step, 0.5, 0.75, False, -400.0, 0.0, 0.0, 0.0, 3, 0,
+                       body.station_position), ActuatorCommand)
     assert answer.header == sample.header
     assert (answer.step, answer.force, answer.requested_force, answer.a,
-            answer.gains_sequence) == (body.step, 0.5, 0.75, -400.0, 3)
+            answer.gains_sequence, answer.station_position) == (
+                body.step, 0.5, 0.75, -400.0, 3, sample.station_position)
 
 
 def test_special_floats_survive_the_round_trip():
     values = (math.inf, -0.0, 5e-324, 1.7976931348623157e308)
-    msg = deserialize_message(SAMPLE.encode(SAMPLE.header(0, 0), 0, *values, math.nan),
+    msg = deserialize_message(SAMPLE.encode(SAMPLE.header(0, 0), 0, *values, math.nan, 0.25),
                               SensorSample)
     assert (msg.sim_time, msg.displacement, msg.slope, msg.sensor_location) == values
     assert math.copysign(1.0, msg.displacement) == -1.0

@@ -23,3 +23,5 @@ float64 control_period      # sampling period h of the loop (nondimensional time
 float64 sensor_location     # x_s (nondimensional, X/l)
 float64 actuator_location   # x_a (nondimensional, X/l)
 uint32 index                # index of the point within its sweep (0-based count)
+float64 station_position 0.5  # x of the station the point was measured at (nondimensional,
+                            # X/l); 0.5 in bags recorded before stations

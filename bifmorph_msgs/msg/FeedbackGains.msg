@@ -15,3 +15,5 @@ bool enabled                # false: feedback cut, zero force
 float64 kick_force          # extra force added to f to probe the plant (nondimensional force)
 uint32 kick_samples         # number of samples the kick lasts, from apply_from_step (count); 0: no kick
 uint64 apply_from_step      # first SensorSample.step these gains answer (count); 0: at once
+float64 station_position    # x of the station to close the loop at (nondimensional, X/l);
+                            # 0 (unset): the station of each sample

@@ -16,8 +16,8 @@ uint8 phase                 # one of PHASE_* above
 string strategy             # name of the sweep strategy in use
 float64 a                   # current linear gain a (nondimensional force per unit w)
 float64 b                   # current slope gain b (nondimensional force per unit w')
-uint32 b_index              # index of the current b in the sweep (0-based count)
-uint32 b_count              # number of b values in the sweep (count)
+uint32 b_index              # index of the current (station, b) entry of the plan (0-based count)
+uint32 b_count              # number of (station, b) entries in the plan (count)
 uint32 points_found         # boundary points published so far (count)
 float64 growth_rate         # measured growth rate sigma (1/tau, nondimensional); NaN if none
 float64[] frequencies       # measured modal frequencies (rad/tau, nondimensional)
@@ -25,3 +25,4 @@ float64 predicted_a         # flutter-margin prediction of the boundary a (nondi
 float64 a_lower             # current bracket, stable side (nondimensional)
 float64 a_upper             # current bracket, unstable side (nondimensional)
 string message              # human-readable detail
+float64 station_position 0.5  # x of the station of the current plan entry (nondimensional, X/l)

@@ -9,3 +9,5 @@ float64 displacement        # w at x_s (nondimensional, W/h)
 float64 slope               # w' = dw/dx at x_s (nondimensional)
 float64 sensor_location     # x_s (nondimensional, X/l, in (0, 1))
 float64 control_period      # sampling period h of the loop (nondimensional time tau)
+float64 station_position 0.5  # x of the active station: the collocated sensor/actuator pair
+                            # read (nondimensional, X/l); 0.5 in bags recorded before stations

@@ -13,3 +13,5 @@ float64 sensor_location     # x_s (nondimensional, X/l, in (0, 1))
 float64[] displacement      # w at x_s of each sample (nondimensional, W/h)
 float64[] slope             # w' at x_s of each sample (nondimensional)
 float64[] force             # force applied in answer to each sample (nondimensional)
+float64 station_position 0.5  # x of the active station of every entry (nondimensional, X/l);
+                            # 0.5 in bags recorded before stations

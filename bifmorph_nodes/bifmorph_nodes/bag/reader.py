@@ -8,9 +8,15 @@ every complete chunk: with
 ``recover=True`` reading stops cleanly at the damage and records it in
 :attr:`Bag.problems`; without it the damage is a :class:`BagError`. Every
 failure is one line naming the file and what is wrong.
+
+Decoded messages follow the installed definitions: a message recorded before
+fields were added to its type (the stations of issue 15) reads with those
+fields at their definition's default, which is what such a message meant
+(``station_position 0.5``: the paper's single station at x = 1/2).
 """
 from __future__ import annotations
 
+import copy
 import os
 import re
 from collections.abc import Iterable, Iterator
@@ -27,6 +33,7 @@ from mcap.writer import MCAP0_MAGIC
 
 from ..core.validation import BifmorphError, ParameterError
 from .qos import load_profiles
+from .schema import SchemaError, full_definition
 from .writer import METADATA_FILE
 
 
@@ -138,7 +145,7 @@ class Bag:
             self.files = [self.path]
         else:
             raise BagNotFoundError(f"bag {self.path} does not exist")
-        self._decoders: dict = {}
+        self._forms: dict = {}
         self._summaries: dict = {}
 
     def _directory_files(self) -> list[Path]:
@@ -307,7 +314,7 @@ class Bag:
                 self._damage(path, stream.tell(), error)
 
     def messages(self, topics: Iterable[str] | None = None, *,
-                 decode: bool = False) -> Iterator[BagMessage]:
+                 decode: bool = False, upgrade: bool = False) -> Iterator[BagMessage]:
         """Every message of every file in file order (= receive order for our recorder).
 
         Parameters
@@ -315,7 +322,13 @@ class Bag:
         topics : iterable of str, optional
             Only these topics.
         decode : bool
-            Also decode each message with ``mcap_ros2`` (``BagMessage.decoded``).
+            Also decode each message with ``mcap_ros2`` (``BagMessage.decoded``), in
+            the installed definition of its type (see the module notes).
+        upgrade : bool
+            ``BagMessage.data`` in the installed definition too: a message recorded
+            before fields were added to its type is serialized again with them at
+            their defaults (what ``replay`` publishes: a subscriber of the installed
+            type cannot take the shorter recorded bytes).
         """
         wanted = None if topics is None else set(topics)
         for path in self.files:
@@ -334,32 +347,105 @@ class Bag:
                     if wanted is not None and channel.topic not in wanted:
                         continue
                     schema = schemas.get(channel.schema_id)
-                    decoded = self._decode(schema, channel, record.data) if decode else None
+                    data = record.data
+                    if upgrade and schema is not None:
+                        data = self._form(schema, channel).serialized(data)
+                    decoded = self._form(schema, channel).decode(data) if decode else None
                     yield BagMessage(channel.topic, schema.name if schema else "",
                                      record.log_time, record.publish_time, record.sequence,
-                                     record.data, decoded)
+                                     data, decoded)
 
-    def _decode(self, schema, channel, data: bytes):
+    def _form(self, schema, channel) -> _Checked:
+        """How messages of ``schema`` on ``channel`` read in the installed definition."""
         if schema is None:
             raise BagError(f"{self.path}: topic {channel.topic} has no schema to decode with")
         key = (schema.name, schema.data)
-        decoder = self._decoders.get(key)
-        if decoder is None:
-            from mcap_ros2.decoder import DecoderFactory
+        form = self._forms.get(key)
+        if form is None:
+            if channel.message_encoding != "cdr" or schema.encoding != "ros2msg":
+                raise BagError(f"{self.path}: topic {channel.topic} is not ros2msg/cdr "
+                               f"({schema.encoding}/{channel.message_encoding})")
             try:
-                decoder = DecoderFactory().decoder_for(channel.message_encoding, schema)
+                form = _InstalledForm(schema)
             except Exception as error:  # noqa: BLE001 - a bad schema is one BagError line
                 raise BagError(f"{self.path}: cannot parse the schema of {schema.name}: "
                                f"{error}") from None
-            if decoder is None:
-                raise BagError(f"{self.path}: topic {channel.topic} is not ros2msg/cdr "
-                               f"({schema.encoding}/{channel.message_encoding})")
-            self._decoders[key] = decoder
+            form = self._forms[key] = _Checked(form, self.path, schema.name, channel.topic)
+        return form
+
+
+def _fields_only(definition: str) -> list[list[str]]:
+    """The declarations of a ``ros2msg`` schema text, each split in words (comments dropped)."""
+    return [line for line in (raw.split("#", 1)[0].split() for raw in definition.splitlines())
+            if line]
+
+
+class _InstalledForm:
+    """Messages of one recorded schema, decoded and serialized in the installed definition.
+
+    A field the installed type has and the recorded schema lacks takes its installed
+    default (``float64 station_position 0.5``): the value a message from before it
+    meant. The recorded fields keep their values. A type that is not installed, or
+    whose declarations did not change, reads as recorded.
+    """
+
+    def __init__(self, schema: Schema):
+        from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
+
+        self._recorded = generate_dynamic(schema.name, schema.data.decode())[schema.name]
+        self._encode = None  # None: the recorded bytes are the installed form
         try:
-            return decoder(data)
+            installed = full_definition(schema.name)
+        except SchemaError:
+            return
+        if _fields_only(installed) == _fields_only(schema.data.decode()):
+            return
+        self._encode = serialize_dynamic(schema.name, installed)[schema.name]
+        decode_installed = generate_dynamic(schema.name, installed)[schema.name]
+        # a message of the installed type with every field at its default
+        template = decode_installed(self._encode({}))
+        self._installed_type = type(template)
+        self._defaults = {name: getattr(template, name) for name in template.__slots__}
+
+    def decode(self, data: bytes):
+        """The message in the installed definition, from recorded bytes."""
+        recorded = self._recorded(data)
+        if self._encode is None:
+            return recorded
+        message = self._installed_type()
+        for name, value in self._defaults.items():
+            # a default is copied: no list shared between messages
+            setattr(message, name, getattr(recorded, name) if hasattr(recorded, name)
+                    else copy.deepcopy(value))
+        return message
+
+    def serialized(self, data: bytes) -> bytes:
+        """The recorded bytes serialized in the installed definition."""
+        return data if self._encode is None else self._encode(self.decode(data))
+
+
+@dataclass(frozen=True)
+class _Checked:
+    """An :class:`_InstalledForm` whose failures are one :class:`BagError` line."""
+
+    form: _InstalledForm
+    path: Path
+    type_name: str
+    topic: str
+
+    def decode(self, data: bytes):
+        try:
+            return self.form.decode(data)
         except Exception as error:  # noqa: BLE001
-            raise BagError(f"{self.path}: cannot decode a {schema.name} message on "
-                           f"{channel.topic}: {error}") from None
+            raise BagError(f"{self.path}: cannot decode a {self.type_name} message on "
+                           f"{self.topic}: {error}") from None
+
+    def serialized(self, data: bytes) -> bytes:
+        try:
+            return self.form.serialized(data)
+        except Exception as error:  # noqa: BLE001
+            raise BagError(f"{self.path}: cannot convert a {self.type_name} message on "
+                           f"{self.topic} to the installed definition: {error}") from None
 
 
 def open_bag(path: str | os.PathLike, *, recover: bool = False) -> Bag:

@@ -1,7 +1,9 @@
 """replay: republishes a bag's topics with the original timing.
 
 Messages are published as the recorded serialized bytes (rclpy's
-``Publisher.publish`` accepts ``bytes``), at ``delay + (t_log - t_0) / rate``
+``Publisher.publish`` accepts ``bytes``; a message recorded before fields were
+added to its type is serialized again in the installed definition, the new
+fields at their defaults: ``bag.reader``), at ``delay + (t_log - t_0) / rate``
 wall seconds after start, where ``t_0`` is the bag's first receive time plus
 ``start_offset``. Each topic is offered with the reliability and durability
 its recorded publishers offered (``offered_qos_profiles``). ``/clock``: the
@@ -164,7 +166,7 @@ class ReplayNode(Node):
 
     def _play_once(self, origin: float) -> None:
         rate, start, publishers = self._config.rate, self._start, self._topic_publishers
-        for message in self._bag.messages(topics=publishers):
+        for message in self._bag.messages(topics=publishers, upgrade=True):
             if message.log_time < start:
                 continue
             wait = origin + (message.log_time - start) / 1e9 / rate - time.monotonic()

@@ -13,7 +13,7 @@ from bifmorph_msgs.msg import DamageRegion as DamageRegionMsg
 from bifmorph_msgs.msg import FeedbackGains
 
 from ..core.identification import METHOD_MODEL_LESS
-from ..core.loop.controller import ForceCommand
+from ..core.loop.controller import SAMPLE_STATION, ForceCommand
 from ..core.loop.feedback import FeedbackLaw
 from ..core.models.panel import DamageRegion
 from .wire import COMMAND
@@ -32,9 +32,10 @@ def law_from_gains(msg: FeedbackGains, *, cubic_output: int = 0) -> FeedbackLaw:
 
 
 def gains_to_msg(law: FeedbackLaw, *, enabled: bool, sequence: int, kick_force: float = 0.0,
-                 kick_samples: int = 0, from_step: int = 0,
+                 kick_samples: int = 0, from_step: int = 0, station: float = SAMPLE_STATION,
                  msg: FeedbackGains | None = None) -> FeedbackGains:
-    """A ``FeedbackGains`` message for ``law`` (header left to the caller)."""
+    """A ``FeedbackGains`` message for ``law`` (header left to the caller); ``station``:
+    where to close the loop (:data:`.core.controller.SAMPLE_STATION`: at each sample's)."""
     msg = msg if msg is not None else FeedbackGains()
     msg.sequence = int(sequence)
     msg.a, msg.b, msg.beta, msg.gamma = float(law.a), float(law.b), float(law.beta), float(
@@ -44,6 +45,7 @@ def gains_to_msg(law: FeedbackLaw, *, enabled: bool, sequence: int, kick_force: 
     msg.kick_force = float(kick_force)
     msg.kick_samples = int(kick_samples)
     msg.apply_from_step = int(from_step)
+    msg.station_position = float(station)
     return msg
 
 
@@ -56,7 +58,7 @@ def command_to_wire(command: ForceCommand, header: bytes) -> bytes:
     law = command.law
     return COMMAND.encode(header, command.step, command.force, command.requested_force,
                           command.saturated, law.a, law.b, law.beta, law.gamma,
-                          command.gains_sequence, int(command.source))
+                          command.gains_sequence, int(command.source), command.station)
 
 
 def damage_regions_from_msgs(msgs) -> tuple[DamageRegion, ...]:

@@ -13,6 +13,14 @@ In lockstep the scheduler may also grant a *lease* (:meth:`FeedbackController.gr
 samples from its bound on are not answered until the bound moves, so the
 loop never runs past a step the scheduler has not cleared and every gains
 change lands at the step it was scheduled for, whatever the load.
+
+Stations (issue 15): every sample says at which collocated sensor/actuator
+station it was read, and every answer says at which station its force acts.
+Gains may name a station; a sample read at another one is answered with zero
+force (:attr:`ForceSource.MOVING`) and the gains' station, which moves the
+plant there, so a force computed from one station's sensor never drives
+another station's actuator. Gains without a station (:data:`SAMPLE_STATION`)
+close the loop wherever the samples come from.
 """
 from __future__ import annotations
 
@@ -31,6 +39,20 @@ from .feedback import FeedbackLaw
 #: (The 1 % noise sweep of tests/faults ends without a point at leads 40, 80
 #: and 100, with one at 0, 20 and 60: that sweep is fragile in the lead.)
 DEFAULT_GAINS_LEAD = 60
+#: Station of a sample that does not say (the paper's single station at x = 1/2;
+#: what ``SensorSample.station_position`` of a bag from before stations means).
+PAPER_STATION = 0.5
+#: Gains' station meaning "the station of each sample" (``FeedbackGains.station_position``
+#: unset; 0 is no position in (0, 1)).
+SAMPLE_STATION = 0.0
+#: Positions closer than this are the same station (x; the positions travel as
+#: copies of the plant's ``stations``, so any real difference is far larger).
+STATION_TOLERANCE = 1e-9
+
+
+def same_station(x1: float, x2: float) -> bool:
+    """Whether two station positions name the same station (:data:`STATION_TOLERANCE`)."""
+    return abs(x1 - x2) <= STATION_TOLERANCE
 
 
 class ForceSource(IntEnum):
@@ -40,6 +62,7 @@ class ForceSource(IntEnum):
     CUT = 1
     REJECTED_INPUT = 2
     KICK = 3
+    MOVING = 4
 
 
 @dataclass(frozen=True)
@@ -53,6 +76,7 @@ class ForceCommand:
     source: ForceSource
     law: FeedbackLaw
     gains_sequence: int
+    station: float = PAPER_STATION
 
 
 class FeedbackController:
@@ -75,6 +99,7 @@ class FeedbackController:
         self.displacement_limit = require_range("displacement_limit", displacement_limit,
                                                 0.0, math.inf, low_open=True, finite=False)
         self.gains_sequence = 0
+        self.station = SAMPLE_STATION
         self._kick_force = 0.0
         self._kick_left = 0
         self._last_step = -1
@@ -89,7 +114,8 @@ class FeedbackController:
         self.limit_cuts = 0
 
     def set_gains(self, law: FeedbackLaw, *, enabled: bool, sequence: int,
-                  kick_force: float = 0.0, kick_samples: int = 0, from_step: int = 0) -> None:
+                  kick_force: float = 0.0, kick_samples: int = 0, from_step: int = 0,
+                  station: float = SAMPLE_STATION) -> None:
         """Switch to new gains from sample ``from_step`` on (at once if already past).
 
         Scheduling the switch at a sample, rather than on arrival, keeps a
@@ -97,11 +123,19 @@ class FeedbackController:
         does not depend on transport delay or load. A kick lasts
         ``kick_samples`` answered samples from the switch. Gains still waiting
         for their step stay queued (each takes over at its own step) unless
-        these newer ones start no later.
+        these newer ones start no later. ``station``: the x to close the loop
+        at (in (0, 1)), or :data:`SAMPLE_STATION` for the station of each sample.
+
+        Raises
+        ------
+        ParameterError
+            If a value is out of range (``station`` neither 0 nor in (0, 1)).
         """
+        if station != SAMPLE_STATION:
+            require_range("station", station, 0.0, 1.0, low_open=True, high_open=True)
         pending = (law, bool(enabled), require_int("sequence", sequence, minimum=0),
                    require_real("kick_force", kick_force),
-                   require_int("kick_samples", kick_samples, minimum=0))
+                   require_int("kick_samples", kick_samples, minimum=0), float(station))
         from_step = require_int("from_step", from_step, minimum=0)
         self.received_sequence = pending[2]
         if from_step <= self._last_step + 1:
@@ -114,8 +148,9 @@ class FeedbackController:
             self._pending = [p for p in self._pending if p[0] < from_step]
             self._pending.append((from_step, pending))
 
-    def _switch(self, law, enabled, sequence, kick_force, kick_samples) -> None:
+    def _switch(self, law, enabled, sequence, kick_force, kick_samples, station) -> None:
         self.law, self.enabled, self.gains_sequence = law, enabled, sequence
+        self.station = station
         self._kick_force, self._kick_left = kick_force, kick_samples
 
     def grant(self, answer_before: int, gains_sequence: int) -> None:
@@ -143,8 +178,10 @@ class FeedbackController:
         return self._answer_before is None or (
             step < self._answer_before and self.received_sequence >= self._lease_sequence)
 
-    def answer(self, step: int, y1: float, y2: float) -> ForceCommand | None:
-        """The force for sample ``step`` with outputs ``(y1, y2)``; None if stale.
+    def answer(self, step: int, y1: float, y2: float, *,
+               station: float = PAPER_STATION) -> ForceCommand | None:
+        """The force for sample ``step`` with outputs ``(y1, y2)`` read at ``station``;
+        None if stale.
 
         A sample repeated with the step just answered gets the same answer again
         (the plant repeats a sample whose answer it may have missed).
@@ -155,20 +192,22 @@ class FeedbackController:
             self.stale_samples += 1
             return None
         self._last_step = step
-        self._last_command = command = self._decide(step, y1, y2)
+        self._last_command = command = self._decide(step, y1, y2, station)
         return command
 
-    def _decide(self, step: int, y1: float, y2: float) -> ForceCommand:
+    def _decide(self, step: int, y1: float, y2: float, station: float) -> ForceCommand:
         while self._pending and step >= self._pending[0][0]:
             self._switch(*self._pending.pop(0)[1])
+        if self.station != SAMPLE_STATION and not same_station(self.station, station):
+            return self._zero(step, ForceSource.MOVING, self.station)
         if not (math.isfinite(y1) and math.isfinite(y2)):
             self.rejected_samples += 1
-            return self._zero(step, ForceSource.REJECTED_INPUT)
+            return self._zero(step, ForceSource.REJECTED_INPUT, station)
         if abs(y1) > self.displacement_limit:
             self.limit_cuts += 1
-            return self._zero(step, ForceSource.CUT)
+            return self._zero(step, ForceSource.CUT, station)
         if not self.enabled:
-            return self._zero(step, ForceSource.CUT)
+            return self._zero(step, ForceSource.CUT, station)
         requested = self.law.requested_force(y1, y2)
         source = ForceSource.FEEDBACK
         if self._kick_left > 0:
@@ -179,7 +218,8 @@ class FeedbackController:
         saturated = abs(requested) > limit
         force = math.copysign(limit, requested) if saturated else requested
         return ForceCommand(step, force, requested, saturated, source, self.law,
-                            self.gains_sequence)
+                            self.gains_sequence, station)
 
-    def _zero(self, step: int, source: ForceSource) -> ForceCommand:
-        return ForceCommand(step, 0.0, 0.0, False, source, self.law, self.gains_sequence)
+    def _zero(self, step: int, source: ForceSource, station: float) -> ForceCommand:
+        return ForceCommand(step, 0.0, 0.0, False, source, self.law, self.gains_sequence,
+                            station)

@@ -43,7 +43,7 @@ MATCH_TIMEOUT = 20.0
 WIRES = ("messages", "serialized")
 #: The ping's sample fields, and the echo's gain (the benchmark loop's).
 SAMPLE_FIELDS = {"sensor_location": 0.5, "control_period": 0.0005, "displacement": 1e-3,
-                 "slope": 1e-3}
+                 "slope": 1e-3, "station_position": 0.5}
 ECHO_GAIN = -400.0
 
 
@@ -71,7 +71,8 @@ class Echo(Node):
         header, sample = SAMPLE.decode(data)
         force = ECHO_GAIN * sample.displacement
         self._publisher.publish(COMMAND.encode(header, sample.step, force, force, False,
-                                               ECHO_GAIN, 0.0, 0.0, 0.0, 0, 0))
+                                               ECHO_GAIN, 0.0, 0.0, 0.0, 0, 0,
+                                               sample.station_position))
 
 
 class Ping(Node):
@@ -98,7 +99,7 @@ class Ping(Node):
         if self._serialized:
             self._publisher.publish(SAMPLE.encode(
                 SAMPLE.header(int(sim_time), 0), step, sim_time, msg.displacement, msg.slope,
-                msg.sensor_location, msg.control_period))
+                msg.sensor_location, msg.control_period, msg.station_position))
             return
         msg.step, msg.sim_time = step, sim_time
         msg.header.stamp.sec = int(sim_time)
