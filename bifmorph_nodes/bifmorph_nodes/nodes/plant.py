@@ -19,6 +19,16 @@ Modes:
   newest command is held, and a sample whose command had not arrived by the
   next tick counts as late.
 
+Stations (issue 15): ``stations`` lists the positions of the panel's
+collocated sensor/actuator pairs (default ``[0.5]``, the paper's single
+pair). One is active at a time: the plant starts at the one at
+``actuator_location`` and moves to the station an ``actuator/command`` names
+(``station_position``) before applying its force, so the switch lands on the
+step the controller answered, as deterministic as a gains change; the
+sensor and the actuator are then both at that station. Every sample (and
+trace) says its station. A command naming no station of the list is
+rejected: counted, zero force, no move.
+
 Any ``|w|`` on the panel above ``hard_displacement_limit`` trips the plant:
 force cut for good (until ``reset`` via the damage-scenario service), fault
 published. A rig driver replaces this node by publishing and subscribing the
@@ -36,6 +46,7 @@ import time
 
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rosgraph_msgs.msg import Clock
 
@@ -48,9 +59,15 @@ from bifmorph_msgs.msg import (
 )
 from bifmorph_msgs.srv import SetDamageScenario
 
+from ..core.loop.controller import PAPER_STATION, same_station
 from ..core.loop.sampled_plant import SampledPlant
 from ..core.models.panel import DamageRegion, PanelModel, PanelParameters
-from ..core.validation import ParameterError, require_choice, require_range
+from ..core.validation import (
+    ParameterError,
+    require_choice,
+    require_range,
+    require_sorted_finite,
+)
 from ..ros import topics
 from ..ros.conversions import damage_regions_from_msgs
 from ..ros.node_main import run_node
@@ -79,6 +96,10 @@ PARAMETERS = (
     ParameterSpec("model", "panel", "plant model: panel", constraints="one of: panel",
                   read_only=True),
     *panel_parameter_specs(read_only=("sections",)),
+    ParameterSpec("stations", [PAPER_STATION], "positions x in (0, 1) of the collocated "
+                  "sensor/actuator stations, strictly increasing; the one at "
+                  "actuator_location is active at start", constraints="strictly increasing, "
+                  "each in (0, 1), one of them at actuator_location", read_only=True),
     ParameterSpec("scenario", "healthy", "name of the damage scenario (for records)"),
     ParameterSpec("damage_locations", [0.0], "centres of damaged regions, x in (0, 1); "
                   "[0.0] with level 0 = healthy"),
@@ -132,17 +153,47 @@ def damage_from_lists(locations, widths, levels) -> tuple[DamageRegion, ...]:
     return tuple(regions)
 
 
+def validated_stations(positions) -> tuple[float, ...]:
+    """The ``stations`` parameter as a tuple: strictly increasing positions in (0, 1).
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter, the value and what is allowed.
+    """
+    stations = require_sorted_finite("stations", positions)
+    for i, x in enumerate(stations):
+        require_range(f"stations[{i}]", x, 0.0, 1.0, low_open=True, high_open=True)
+    return stations
+
+
+def station_index(stations, position: float) -> int | None:
+    """Index of the station at ``position`` in ``stations``; None if there is none."""
+    return next((i for i, x in enumerate(stations) if same_station(x, position)), None)
+
+
+def require_station(name: str, position: float, stations) -> float:
+    """``position`` if a station lies there, else a ParameterError naming ``name``."""
+    if station_index(stations, position) is None:
+        raise ParameterError(
+            f"{name} must be one of the stations {list(stations)} (a collocated "
+            f"sensor/actuator pair), got {position:g}")
+    return position
+
+
 def _config(values: dict) -> dict:
     require_choice("model", values["model"], ("panel",))
     require_choice("mode", values["mode"], MODES)
     params = panel_parameters(values, damage_from_lists(
         values["damage_locations"], values["damage_widths"], values["damage_levels"]))
+    stations = validated_stations(values["stations"])
+    require_station("actuator_location", params.actuator_location, stations)
     for name in ("control_period", "real_time_factor", "command_timeout", "safe_rate",
                  "hard_displacement_limit", "shape_period", "status_period"):
         require_range(name, values[name], 0.0, math.inf, low_open=True)
     require_range("sensor_noise", values["sensor_noise"], 0.0, math.inf)
     recorders = tuple(name for name in values["wait_for_recorders"] if name)
-    return {**values, "panel": params, "wait_for_recorders": recorders}
+    return {**values, "panel": params, "stations": stations, "wait_for_recorders": recorders}
 
 
 def sim_time_parts(tau: float) -> tuple[int, int]:
@@ -203,7 +254,8 @@ class PlantNode(Node):
         self._start_timer = self.create_timer(0.1, self._on_start)
         self.get_logger().info(
             f"plant ready: panel m={cfg['sections']}, h={cfg['control_period']:g}, "
-            f"mode={cfg['mode']}, scenario={cfg['scenario']!r}, damage={self._describe()}")
+            f"mode={cfg['mode']}, scenario={cfg['scenario']!r}, damage={self._describe()}, "
+            f"stations={list(cfg['stations'])} (active: x={self._station:g})")
 
     # -- model -----------------------------------------------------------------------
 
@@ -219,6 +271,26 @@ class PlantNode(Node):
             self._plant.step = old.step
         self._shape_every = max(1, round(cfg["shape_period"] / cfg["control_period"]))
         self._status_every = max(1, round(cfg["status_period"] / cfg["control_period"]))
+
+    @property
+    def _station(self) -> float:
+        """Position of the active station: where the actuator is."""
+        return self._panel.params.actuator_location
+
+    def _move_to_station(self, position: float) -> None:
+        """Sensor and actuator to the station at ``position``; the panel's state stays.
+
+        Through the parameters, so that ``sensor_location`` and ``actuator_location``
+        always say where the active pair is (and a later parameter change keeps it).
+        """
+        old = self._station
+        result = self.set_parameters_atomically([
+            Parameter("sensor_location", value=position),
+            Parameter("actuator_location", value=position)])
+        if not result.successful:  # a station of the validated list: cannot happen
+            raise ParameterError(f"moving to station x={position:g}: {result.reason}")
+        self.get_logger().info(f"station x={old:g} -> x={position:g} at sample "
+                               f"{self._plant.step}")
 
     def _describe(self) -> str:
         damage = self._panel.params.damage
@@ -246,6 +318,7 @@ class PlantNode(Node):
                 sections=p.sections, flow_velocity=p.flow_velocity, inplane_load=p.inplane_load,
                 poisson_ratio=p.poisson_ratio, mass_ratio=p.mass_ratio, sensor_location=xs,
                 actuator_location=xa, damage=damage_regions_from_msgs(request.regions))
+            require_station("actuator_location", xa, self._cfg["stations"])
         except ParameterError as error:
             response.success, response.message = False, str(error)
             return response
@@ -332,10 +405,13 @@ class PlantNode(Node):
             self._counts["stale"] += 1
             return
         force = command.force
-        if not math.isfinite(force):
+        station = command.station_position
+        if not math.isfinite(force) or station_index(self._cfg["stations"], station) is None:
             self._counts["rejected"] += 1
-            force = 0.0
+            force, station = 0.0, self._station
         self._last_command_wall = time.monotonic()
+        if not same_station(station, self._station):
+            self._move_to_station(station)
         if self._real_time:
             self._force, self._answered = force, True
             return
@@ -362,6 +438,7 @@ class PlantNode(Node):
         if traced is not None:  # after the sample: the controller waits for that one
             set_sim_time(traced.header.stamp, traced.first_time)
             traced.sensor_location = self._panel.params.sensor_location
+            traced.station_position = self._station
             self._trace_pub.publish(traced)
 
     def _publish_sample(self) -> None:
@@ -372,7 +449,8 @@ class PlantNode(Node):
         y1, y2 = plant.read()
         self._reading = (k, t, y1, y2)
         self._sample = SAMPLE.encode(SAMPLE.header(*sim_time_parts(t)), k, t, y1, y2,
-                                     self._panel.params.sensor_location, plant.period)
+                                     self._panel.params.sensor_location, plant.period,
+                                     self._station)
         self._sample_pub.publish(self._sample)
         if k % self._cfg["clock_decimation"] == 0:
             set_sim_time(self._clock_msg.clock, t)
