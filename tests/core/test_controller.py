@@ -152,3 +152,33 @@ def test_bad_gains_are_refused_and_the_previous_gains_kept():
 def test_displacement_limit_must_be_positive(limit, message):
     with pytest.raises(ParameterError, match=message):
         FeedbackController(LAW, displacement_limit=limit)
+
+
+# -- stations (issue 15) -------------------------------------------------------------
+
+def test_gains_without_a_station_close_the_loop_at_each_samples_station():
+    controller = FeedbackController(LAW)
+    for step, station in enumerate((0.5, 0.25, 0.75)):
+        command = controller.answer(step, 0.004, 0.1, station=station)
+        assert command.station == station and command.source is ForceSource.FEEDBACK
+        assert command.force == pytest.approx(by_hand(0.004, 0.1), rel=1e-14)
+
+
+def test_a_sample_from_another_station_than_the_gains_gets_zero_force_and_the_move():
+    controller = FeedbackController(LAW)
+    controller.answer(0, 0.004, 0.0, station=0.5)
+    controller.set_gains(LAW, enabled=True, sequence=1, from_step=2, station=0.25)
+    assert controller.answer(1, 0.004, 0.0, station=0.5).station == 0.5  # old gains still
+    moving = controller.answer(2, 0.004, 0.0, station=0.5)
+    assert (moving.force, moving.requested_force, moving.source, moving.station) == (
+        0.0, 0.0, ForceSource.MOVING, 0.25)
+    # the first sample read at the new station gets the law, at that station
+    there = controller.answer(3, 0.004, 0.1, station=0.25)
+    assert there.source is ForceSource.FEEDBACK and there.station == 0.25
+    assert there.force == pytest.approx(by_hand(0.004, 0.1), rel=1e-14)
+
+
+@pytest.mark.parametrize("station", [1.0, -0.25, math.nan])
+def test_a_station_outside_the_panel_is_refused_by_name(station):
+    with pytest.raises(ParameterError, match=r"station must (lie in \(0, 1\)|be finite)"):
+        FeedbackController(LAW).set_gains(LAW, enabled=True, sequence=1, station=station)

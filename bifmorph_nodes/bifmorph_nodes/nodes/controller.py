@@ -12,6 +12,10 @@ lease writer left the graph) ends the lease: the controller answers every
 sample again with the last gains.
 Samples come in and commands go out as serialized bytes (:mod:`.wire`); a
 sample whose bytes are not a ``SensorSample`` is counted and not answered.
+Stations: the loop closes at the gains' ``station_position`` (unset: at each
+sample's station); a sample from another station is answered with zero force
+at the gains' station (``LAW_MOVING``), which moves the plant there
+(:mod:`.core.controller`).
 """
 from __future__ import annotations
 
@@ -102,7 +106,8 @@ class ControllerNode(Node):
             law = law_from_gains(msg, cubic_output=self._controller.law.cubic_output)
             self._controller.set_gains(law, enabled=msg.enabled, sequence=msg.sequence,
                                        kick_force=msg.kick_force, kick_samples=msg.kick_samples,
-                                       from_step=msg.apply_from_step)
+                                       from_step=msg.apply_from_step,
+                                       station=msg.station_position)
         except ParameterError as error:
             self.get_logger().error(f"gains #{msg.sequence} rejected, keeping the previous "
                                     f"gains: {error}")
@@ -143,7 +148,8 @@ class ControllerNode(Node):
         self._answer(header, sample)
 
     def _answer(self, header: bytes, sample) -> None:
-        command = self._controller.answer(sample.step, sample.displacement, sample.slope)
+        command = self._controller.answer(sample.step, sample.displacement, sample.slope,
+                                          station=sample.station_position)
         if command is None:
             return
         if self._controller.rejected_samples and not self._warned_rejected:
