@@ -22,6 +22,7 @@ plant:
   ros__parameters:
     use_sim_time: false          # the plant publishes /clock
     model: panel
+    stations: [0.5]              # collocated sensor/actuator pairs (x); active: the one at x_a
     scenario: healthy
     damage_locations: [0.0]      # healthy: one region of level 0
     damage_widths: [0.0125]
@@ -48,6 +49,7 @@ controller:
 scheduler:
   ros__parameters:
     b_values: [-4.0, -2.0, 0.0, 2.0, 4.0]
+    stations: [0.0]              # station of each b; [0.0]: wherever the plant is
     strategy: margin             # or ramp: the paper's fixed increments
     autostart: true
     amplitude_limit: 0.3         # |w(x_s)| at which the scheduler cuts the feedback (soft layer)

@@ -18,6 +18,14 @@ a sample after 0.2 s and goes SAFE after its command timeout). A plant in
 real-time mode (or a rig driver) cannot wait: there the lease is unlimited
 and the gains land when they arrive; samples are held until the controller's
 answers show the step they took effect.
+
+Stations (issue 15): ``stations`` gives the station of every ``b_values``
+entry, a plan of (station, b) pairs run as one sweep per station
+(:mod:`.core.interrogation.plan`): between two stations the feedback is cut
+and the gains name the next station, which moves the plant's pair there
+with the panel at rest. Every point records its station and kind. With
+``stations`` at ``[0.0]`` (the default) every ``b`` is swept wherever the
+plant is, the paper's single-station run.
 """
 from __future__ import annotations
 
@@ -39,15 +47,21 @@ from bifmorph_msgs.srv import ResetSweep, StartSweep, StopSweep
 from ..core.interrogation import (
     DEFAULT_KICK_DURATION,
     PHASES,
-    BoundaryFound,
     GainsCommand,
     PhaseChange,
     Progress,
     SweepConfig,
-    SweepScheduler,
     sampled_sweep_config,
 )
+from ..core.interrogation.plan import (
+    MOVING,
+    PlanRunner,
+    StationBoundaryFound,
+    StationGains,
+    plan_legs,
+)
 from ..core.loop import controller as core_controller
+from ..core.loop.controller import SAMPLE_STATION
 from ..core.loop.feedback import FeedbackLaw
 from ..core.validation import BifmorphError, ParameterError, require_int
 from ..ros import topics
@@ -69,7 +83,8 @@ DEFAULT_GAINS_LEAD = core_controller.DEFAULT_GAINS_LEAD
 _DEFAULT = SweepConfig()
 #: Parameters that map one-to-one onto SweepConfig fields (same names).
 SWEEP_FIELDS = (
-    ("b_values", [-4.0, -2.0, 0.0, 2.0, 4.0], "b gains to visit, strictly increasing"),
+    ("b_values", [-4.0, -2.0, 0.0, 2.0, 4.0], "b gains to visit, strictly increasing at "
+     "each station"),
     ("strategy", _DEFAULT.strategy, "margin (flutter-margin + bracketing) or ramp (paper)"),
     ("a_start", _DEFAULT.a_start, "first a of each b, on the stable side"),
     ("a_step", _DEFAULT.a_step, "signed largest step of a towards the boundary"),
@@ -104,12 +119,18 @@ PARAMETERS = tuple(ParameterSpec(name, default, description)
     ParameterSpec("autostart", True, "start the sweep at the first sensor sample"),
     ParameterSpec("gains_lead", DEFAULT_GAINS_LEAD, "samples between a decision and the sample "
                   "the new gains apply to", low=0, high=100000),
-    ParameterSpec("actuator_location", 0.5, "x_a of the rig, recorded with each point"),
+    ParameterSpec("stations", [SAMPLE_STATION], "station x in (0, 1) of each b_values entry "
+                  "(consecutive entries at one station are one sweep); [0.0]: every b "
+                  "wherever the plant is", constraints="one per b_values entry, or [0.0]"),
+    ParameterSpec("actuator_location", 0.5, "x_a of the rig, recorded with each point swept "
+                  "without a station"),
     ParameterSpec("status_period", 0.05, "tau between status messages", low=0.0),
 )
 #: Phases in which no sweep runs (start is allowed, stop has nothing to stop).
 _IDLE_PHASES = ("idle", "done", "aborted")
-_PHASE_CODES = {name: getattr(SchedulerStatus, f"PHASE_{name.upper()}") for name in PHASES}
+#: The move between two stations reads as a recovery: feedback cut, panel at rest.
+_PHASE_CODES = {**{name: getattr(SchedulerStatus, f"PHASE_{name.upper()}") for name in PHASES},
+                MOVING: SchedulerStatus.PHASE_RECOVERING}
 
 
 def sweep_config(values: dict, period: float = DEFAULT_PERIOD, **changes) -> SweepConfig:
@@ -118,20 +139,28 @@ def sweep_config(values: dict, period: float = DEFAULT_PERIOD, **changes) -> Swe
     return sampled_sweep_config(period, values["kick_duration"], **{**fields, **changes})
 
 
+def configured_legs(b_values, stations) -> tuple:
+    """The plan's legs; ``stations`` ``[0.0]`` (or empty): every ``b`` wherever the plant is."""
+    stations = list(stations)
+    return plan_legs(b_values, [] if stations in ([], [SAMPLE_STATION]) else stations)
+
+
 def _config(values: dict) -> dict:
-    sweep = sweep_config(values)
+    legs = configured_legs(values["b_values"], values["stations"])
+    for leg in legs:  # every leg's sweep is valid
+        sweep_config(values, b_values=leg.b_values)
     require_int("gains_lead", values["gains_lead"], minimum=0)
-    return {**values, "sweep": sweep}
+    return {**values, "legs": legs}
 
 
 class SchedulerNode(Node):
-    """Thin adapter over :class:`core.sweep.SweepScheduler`."""
+    """Thin adapter over :class:`core.interrogation.plan.PlanRunner`."""
 
     def __init__(self):
         super().__init__("scheduler")
         self._parameter_table = ParameterTable(self, PARAMETERS, _config, self._on_parameters)
         self._cfg = self._parameter_table.config
-        self._scheduler = SweepScheduler(self._cfg["sweep"])
+        self._plan = self._runner(self._cfg["legs"])
         self._sequence = 0
         self._active_from = 0  # first step answered with the latest gains (None: not yet)
         self._held: list[SensorSample] = []
@@ -163,65 +192,76 @@ class SchedulerNode(Node):
         self.create_service(ResetSweep, topics.RESET_SWEEP, self._on_reset)
         self._status_every = 1
         self._started = False
-        sweep = self._cfg["sweep"]
+        sweep = self._plan.scheduler.config
+        plan = ", ".join(f"x={leg.station:g}: b={list(leg.b_values)}" if leg.station
+                         else f"b={list(leg.b_values)}" for leg in self._plan.legs)
         self.get_logger().info(
-            f"scheduler ready: strategy={sweep.strategy}, b={list(sweep.b_values)}, "
+            f"scheduler ready: strategy={sweep.strategy}, {plan}, "
             f"a_start={sweep.a_start:g}, tolerance={sweep.tolerance:.2%}, "
             f"|w| limit={sweep.amplitude_limit:g}, autostart={self._cfg['autostart']}")
         self._publish_status("")
 
     # -- parameters and services -----------------------------------------------------
 
+    def _runner(self, legs, period: float = DEFAULT_PERIOD, **changes) -> PlanRunner:
+        """A plan over ``legs`` for the plant's control period, with sweep field ``changes``."""
+        return PlanRunner(legs, lambda leg: sweep_config(self._cfg, period, **changes,
+                                                         b_values=leg.b_values))
+
     def _on_parameters(self, cfg: dict) -> None:
         self._cfg = cfg
-        if self._scheduler.phase in _IDLE_PHASES:
-            self._scheduler = SweepScheduler(cfg["sweep"])
+        if self._plan.phase in _IDLE_PHASES:
+            self._plan = self._runner(cfg["legs"])
             self.get_logger().info("sweep configuration updated")
         else:
             self.get_logger().warning("sweep configuration changed: applies to the next sweep")
 
     def _on_start(self, request, response):
-        if self._scheduler.phase not in _IDLE_PHASES:
-            status = self._scheduler.status()
+        if self._plan.phase not in _IDLE_PHASES:
+            status = self._plan.scheduler.status()
             response.success = False
             response.message = (f"a sweep is running ({status.phase} at b = {status.b}, "
                                 f"{status.points} points so far): call {topics.STOP_SWEEP} "
                                 f"first, or {topics.RESET_SWEEP} to also forget its points")
             return response
         try:
-            changes = {**({"strategy": request.strategy} if request.strategy else {}),
-                       **({"b_values": list(request.b_values)} if request.b_values else {})}
+            changes = {"strategy": request.strategy} if request.strategy else {}
+            legs = plan_legs(request.b_values, request.station_positions) \
+                if request.b_values or request.station_positions else self._cfg["legs"]
             if request.scenario:
                 self._scenario = request.scenario
-            self._start(**changes)
+            self._start(legs, **changes)
         except ParameterError as error:
             response.success, response.message = False, str(error)
             return response
         response.success = True
-        response.message = f"sweep started over b = {list(self._scheduler.config.b_values)}"
+        response.message = "sweep started over " + "; ".join(
+            f"b = {list(leg.b_values)}" + (f" at x = {leg.station:g}" if leg.station else "")
+            for leg in self._plan.legs)
         return response
 
-    def _start(self, **changes) -> None:
-        """Start a sweep configured for the plant's control period (once it is known)."""
+    def _start(self, legs=None, **changes) -> None:
+        """Start the plan (default: the configured one) for the plant's control period."""
         period = self._sample.control_period if self._sample is not None else DEFAULT_PERIOD
-        self._scheduler = SweepScheduler(sweep_config(self._cfg, period, **changes))
+        self._plan = self._runner(self._cfg["legs"] if legs is None else legs, period,
+                                  **changes)
         self._started = True
-        self._act(self._scheduler.start())
+        self._act(self._plan.start())
 
     def _on_stop(self, request, response):
-        phase = self._scheduler.phase
+        phase = self._plan.phase
         if phase in _IDLE_PHASES:
             response.success = False
             response.message = f"no sweep is running (phase {phase}): nothing to stop"
             return response
-        self._act(self._scheduler.stop())
+        self._act(self._plan.stop())
         response.success = True
-        response.message = f"sweep stopped in phase {phase}: now {self._scheduler.phase}"
+        response.message = f"sweep stopped in phase {phase}: now {self._plan.phase}"
         return response
 
     def _on_reset(self, request, response):
-        self._act(self._scheduler.stop())
-        self._scheduler = SweepScheduler(self._cfg["sweep"])
+        self._act(self._plan.stop())
+        self._plan = self._runner(self._cfg["legs"])
         self._started = False
         self._publish_status("reset")
         response.success, response.message = True, "scheduler reset: idle, no points"
@@ -239,9 +279,9 @@ class SchedulerNode(Node):
         if faulted and not self._plant_fault:
             self.get_logger().error(f"plant fault: {msg.fault}")
         elif self._plant_fault and not faulted and \
-                self._scheduler.phase not in _IDLE_PHASES:
+                self._plan.phase not in _IDLE_PHASES:
             self.get_logger().warning("plant running again: restarting the current b")
-            self._act(self._scheduler.restart_current())
+            self._act(self._plan.restart_current())
         self._plant_fault = faulted
 
     # -- the loop ----------------------------------------------------------------------
@@ -268,8 +308,8 @@ class SchedulerNode(Node):
 
     def _handle(self, msg: SensorSample) -> None:
         if self._sample is None:
-            self._sample = msg
             self._status_every = max(1, round(self._cfg["status_period"] / msg.control_period))
+        self._sample = msg  # the newest: its station and x_s go with the points
         if not self._started and self._cfg["autostart"]:
             self._start()
         if msg.step % self._status_every == 0:
@@ -279,14 +319,14 @@ class SchedulerNode(Node):
         if self._active_from is not None and msg.step < self._active_from:
             # answered with the previous gains: not part of any analysis window, but
             # still watched
-            if abs(msg.displacement) >= self._scheduler.config.amplitude_limit:
+            if abs(msg.displacement) >= self._plan.scheduler.config.amplitude_limit:
                 self._feed(msg)
             return
         if self._active_from is None:
             # real time: not yet known to be answered with the new gains
             self._held.append(msg)
             if len(self._held) > MAX_HELD_SAMPLES or \
-                    abs(msg.displacement) >= self._scheduler.config.amplitude_limit:
+                    abs(msg.displacement) >= self._plan.scheduler.config.amplitude_limit:
                 self._release(self._held[-1].step)
             return
         self._feed(msg)
@@ -302,33 +342,33 @@ class SchedulerNode(Node):
         held, self._held = self._held, []
         for sample in held:
             if sample.step >= step or abs(sample.displacement) >= \
-                    self._scheduler.config.amplitude_limit:
+                    self._plan.scheduler.config.amplitude_limit:
                 self._feed(sample)
 
     def _feed(self, msg: SensorSample) -> None:
         try:
-            events = self._scheduler.on_sample(msg.step, msg.sim_time, msg.displacement,
-                                               msg.slope)
+            events = self._plan.on_sample(msg.step, msg.sim_time, msg.displacement,
+                                          msg.slope, msg.station_position)
         except BifmorphError as error:  # one bad analysis window must not kill the node
             self.get_logger().error(f"sweep analysis failed at step {msg.step}: {error}; "
                                     f"stopping the sweep (feedback cut)")
-            events = self._scheduler.stop()
+            events = self._plan.stop()
         if events:
             self._act(events)
 
     def _act(self, events) -> None:
         for event in events:
-            if isinstance(event, GainsCommand):
-                self._send_gains(event)
-            elif isinstance(event, BoundaryFound):
-                self._publish_point(event.point)
+            if isinstance(event, StationGains):
+                self._send_gains(event.command, event.station)
+            elif isinstance(event, StationBoundaryFound):
+                self._publish_point(event)
             elif isinstance(event, PhaseChange):
                 self.get_logger().info(f"[{event.phase}] {event.message}")
                 self._publish_status(event.message)
             elif isinstance(event, Progress):
                 self.get_logger().info(event.message)
 
-    def _send_gains(self, command: GainsCommand) -> None:
+    def _send_gains(self, command: GainsCommand, station: float) -> None:
         self._sequence += 1
         # never before the lease's bound (the lead may have been lowered since)
         from_step = max(self._step + 1 + self._cfg["gains_lead"], self._lease_bound)
@@ -339,43 +379,51 @@ class SchedulerNode(Node):
                           force_limit=command.force_limit)
         msg = gains_to_msg(law, enabled=command.enabled, sequence=self._sequence,
                            kick_force=command.kick_force, kick_samples=command.kick_samples,
-                           from_step=from_step)
+                           from_step=from_step, station=station)
         msg.header.stamp = self.get_clock().now().to_msg()
         self._gains_pub.publish(msg)
 
-    def _publish_point(self, point) -> None:
-        sample = self._sample
+    def _station(self, station: float) -> float:
+        """A leg's station, or the last sample's for a leg swept wherever the plant is."""
+        if station != SAMPLE_STATION:
+            return station
+        return self._sample.station_position if self._sample is not None else math.nan
+
+    def _publish_point(self, found: StationBoundaryFound) -> None:
+        sample, point = self._sample, found.point
         msg = measured_point_to_msg(
-            point, index=len(self._scheduler.points) - 1, scenario=self._scenario,
+            point, index=len(self._plan.points) - 1, scenario=self._scenario,
             control_period=sample.control_period if sample else math.nan,
             sensor_location=sample.sensor_location if sample else math.nan,
-            actuator_location=self._cfg["actuator_location"])
+            actuator_location=found.station if found.station != SAMPLE_STATION
+            else self._cfg["actuator_location"],
+            station=self._station(found.station), kind=found.kind)
         msg.header.stamp = self.get_clock().now().to_msg()
         self._point_pub.publish(msg)
         self.get_logger().info(
-            f"boundary point {msg.index + 1}: b = {point.b:g}, a = {point.a:.3f} "
+            f"boundary point {msg.index + 1} ({found.kind}, station x = "
+            f"{msg.station_position:g}): b = {point.b:g}, a = {point.a:.3f} "
             f"[{point.a_lower:.3f}, {point.a_upper:.3f}], omega = {point.frequency:.2f}, "
             f"amplitude = {point.amplitude:.3g}, {point.probes} probes, "
             f"{point.sim_time:.1f} tau")
 
     def _publish_status(self, message: str) -> None:
-        status = self._scheduler.status()
-        sweep = self._scheduler.config
+        plan = self._plan
+        status = plan.scheduler.status()
         nan = math.nan
         msg = SchedulerStatus(
-            phase=_PHASE_CODES[status.phase], strategy=sweep.strategy,
+            phase=_PHASE_CODES[plan.phase], strategy=plan.scheduler.config.strategy,
             a=nan if status.a is None else status.a, b=nan if status.b is None else status.b,
-            b_index=sweep.b_values.index(status.b) if status.b in sweep.b_values else 0,
-            b_count=len(sweep.b_values), points_found=status.points,
+            b_index=plan.entry_index, b_count=plan.entry_count,
+            points_found=len(plan.points),
             growth_rate=nan if status.growth_rate is None else status.growth_rate,
             frequencies=list(status.frequencies),
             predicted_a=nan if status.predicted_a is None else status.predicted_a,
             a_lower=nan if status.bracket[0] is None else status.bracket[0],
             a_upper=nan if status.bracket[1] is None else status.bracket[1],
-            message=message)
+            message=message, station_position=self._station(plan.leg.station))
         msg.header.stamp = self.get_clock().now().to_msg()
         self._status_pub.publish(msg)
-
 
 def main(args=None):
     """Console script ``scheduler``."""

@@ -13,7 +13,7 @@ from bifmorph_msgs.msg import DamageRegion as DamageRegionMsg
 from bifmorph_msgs.msg import FeedbackGains
 
 from ..core.identification import METHOD_MODEL_LESS
-from ..core.loop.controller import SAMPLE_STATION, ForceCommand
+from ..core.loop.controller import PAPER_STATION, SAMPLE_STATION, ForceCommand
 from ..core.loop.feedback import FeedbackLaw
 from ..core.models.panel import DamageRegion
 from .wire import COMMAND
@@ -71,16 +71,25 @@ def damage_regions_to_msgs(regions) -> list[DamageRegionMsg]:
     return [DamageRegionMsg(location=r.location, width=r.width, level=r.level) for r in regions]
 
 
+#: ``BoundaryPoint.kind`` of each boundary kind the core names.
+BOUNDARY_KINDS = {"hopf": BoundaryPointMsg.KIND_HOPF, "pitchfork": BoundaryPointMsg.KIND_PITCHFORK,
+                  "fold": BoundaryPointMsg.KIND_FOLD}
+
+
 def measured_point_to_msg(point, *, index: int, scenario: str, control_period: float,
-                          sensor_location: float, actuator_location: float) -> BoundaryPointMsg:
-    """A ``BoundaryPoint`` message for a sweep's :class:`core.sweep.MeasuredBoundaryPoint`."""
+                          sensor_location: float, actuator_location: float,
+                          station: float = PAPER_STATION, kind: str = "hopf"
+                          ) -> BoundaryPointMsg:
+    """A ``BoundaryPoint`` message for a sweep's
+    :class:`core.interrogation.MeasuredBoundaryPoint` measured at ``station`` (x), of
+    ``kind`` (a key of :data:`BOUNDARY_KINDS`)."""
     return BoundaryPointMsg(
-        kind=BoundaryPointMsg.KIND_HOPF, a=point.a, b=point.b, a_lower=point.a_lower,
+        kind=BOUNDARY_KINDS[kind], a=point.a, b=point.b, a_lower=point.a_lower,
         a_upper=point.a_upper, confidence_level=point.confidence_level,
         frequency=point.frequency, amplitude=point.amplitude, subcritical=point.subcritical,
         confirmed=point.confirmed,
         scenario=scenario, control_period=control_period, sensor_location=sensor_location,
-        actuator_location=actuator_location, index=index)
+        actuator_location=actuator_location, index=index, station_position=station)
 
 
 def _method_to_msg(method: str) -> int:
