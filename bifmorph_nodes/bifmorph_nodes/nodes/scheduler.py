@@ -23,9 +23,14 @@ Stations (issue 15): ``stations`` gives the station of every ``b_values``
 entry, a plan of (station, b) pairs run as one sweep per station
 (:mod:`.core.interrogation.plan`): between two stations the feedback is cut
 and the gains name the next station, which moves the plant's pair there
-with the panel at rest. Every point records its station and kind. With
-``stations`` at ``[0.0]`` (the default) every ``b`` is swept wherever the
-plant is, the paper's single-station run.
+with the panel at rest. ``kinds`` says which boundary each entry looks for:
+``hopf`` (the flutter sweep) or ``pitchfork`` (the divergence at positive
+``a``, by the sign change of the real mode's growth rate:
+:mod:`.core.interrogation.pitchfork`, linear feedback from
+``pitchfork_a_start`` in steps of ``pitchfork_a_step`` with kicks of
+``pitchfork_kick_force``). Every point records its station and kind. With
+``stations`` at ``[0.0]`` and ``kinds`` at ``[hopf]`` (the defaults) every
+``b`` is a Hopf sweep wherever the plant is, the paper's single-station run.
 """
 from __future__ import annotations
 
@@ -53,7 +58,9 @@ from ..core.interrogation import (
     SweepConfig,
     sampled_sweep_config,
 )
+from ..core.interrogation.pitchfork import KIND_PITCHFORK
 from ..core.interrogation.plan import (
+    KIND_HOPF,
     MOVING,
     PlanRunner,
     StationBoundaryFound,
@@ -81,6 +88,15 @@ DEFAULT_PERIOD = 0.0005
 DEFAULT_GAINS_LEAD = core_controller.DEFAULT_GAINS_LEAD
 
 _DEFAULT = SweepConfig()
+#: Pitchfork entries start here and step up: below the divergence of both measured
+#: stations (b = 0: +30.42 at x = 1/2, +57.45 at x = 1/4, NOTES.md).
+PITCHFORK_A_START = 20.0
+PITCHFORK_A_STEP = 4.0
+#: Near a divergence the static mode is soft: the flutter sweep's kick (1) pushes
+#: |w| at x = 1/4 to 0.012 at 0.1 % past a*, where the stretching already bends the
+#: response (fitted growth rate -0.034 for the exact +0.065); a kick of 0.1 stays
+#: linear (+0.064).
+PITCHFORK_KICK_FORCE = 0.1
 #: Parameters that map one-to-one onto SweepConfig fields (same names).
 SWEEP_FIELDS = (
     ("b_values", [-4.0, -2.0, 0.0, 2.0, 4.0], "b gains to visit, strictly increasing at "
@@ -122,6 +138,15 @@ PARAMETERS = tuple(ParameterSpec(name, default, description)
     ParameterSpec("stations", [SAMPLE_STATION], "station x in (0, 1) of each b_values entry "
                   "(consecutive entries at one station are one sweep); [0.0]: every b "
                   "wherever the plant is", constraints="one per b_values entry, or [0.0]"),
+    ParameterSpec("kinds", [KIND_HOPF], "boundary each b_values entry looks for: hopf or "
+                  "pitchfork; one for all entries, or one per entry",
+                  constraints="each one of: hopf, pitchfork"),
+    ParameterSpec("pitchfork_a_start", PITCHFORK_A_START, "pitchfork entries: first a, on "
+                  "the stable side (nondimensional force per unit w)"),
+    ParameterSpec("pitchfork_a_step", PITCHFORK_A_STEP, "pitchfork entries: step of a towards "
+                  "the divergence"),
+    ParameterSpec("pitchfork_kick_force", PITCHFORK_KICK_FORCE, "pitchfork entries: probe kick "
+                  "force (nondimensional)"),
     ParameterSpec("actuator_location", 0.5, "x_a of the rig, recorded with each point swept "
                   "without a station"),
     ParameterSpec("status_period", 0.05, "tau between status messages", low=0.0),
@@ -139,16 +164,27 @@ def sweep_config(values: dict, period: float = DEFAULT_PERIOD, **changes) -> Swe
     return sampled_sweep_config(period, values["kick_duration"], **{**fields, **changes})
 
 
-def configured_legs(b_values, stations) -> tuple:
+def configured_legs(b_values, stations, kinds) -> tuple:
     """The plan's legs; ``stations`` ``[0.0]`` (or empty): every ``b`` wherever the plant is."""
     stations = list(stations)
-    return plan_legs(b_values, [] if stations in ([], [SAMPLE_STATION]) else stations)
+    return plan_legs(b_values, [] if stations in ([], [SAMPLE_STATION]) else stations, kinds)
+
+
+def leg_config(values: dict, leg, period: float = DEFAULT_PERIOD, **changes) -> SweepConfig:
+    """The sweep's configuration for one leg of the plan (its kind's start, step and kick;
+    a pitchfork is swept with linear feedback, its supercritical design)."""
+    if leg.kind == KIND_PITCHFORK:
+        changes = {**changes, "a_start": values["pitchfork_a_start"],
+                   "a_step": values["pitchfork_a_step"],
+                   "ramp_step": math.copysign(values["ramp_step"], values["pitchfork_a_step"]),
+                   "kick_force": values["pitchfork_kick_force"], "beta": 0.0, "gamma": 0.0}
+    return sweep_config(values, period, **changes, b_values=leg.b_values)
 
 
 def _config(values: dict) -> dict:
-    legs = configured_legs(values["b_values"], values["stations"])
+    legs = configured_legs(values["b_values"], values["stations"], values["kinds"])
     for leg in legs:  # every leg's sweep is valid
-        sweep_config(values, b_values=leg.b_values)
+        leg_config(values, leg)
     require_int("gains_lead", values["gains_lead"], minimum=0)
     return {**values, "legs": legs}
 
@@ -193,8 +229,8 @@ class SchedulerNode(Node):
         self._status_every = 1
         self._started = False
         sweep = self._plan.scheduler.config
-        plan = ", ".join(f"x={leg.station:g}: b={list(leg.b_values)}" if leg.station
-                         else f"b={list(leg.b_values)}" for leg in self._plan.legs)
+        plan = ", ".join((f"x={leg.station:g} " if leg.station else "")
+                         + f"{leg.kind}: b={list(leg.b_values)}" for leg in self._plan.legs)
         self.get_logger().info(
             f"scheduler ready: strategy={sweep.strategy}, {plan}, "
             f"a_start={sweep.a_start:g}, tolerance={sweep.tolerance:.2%}, "
@@ -205,8 +241,7 @@ class SchedulerNode(Node):
 
     def _runner(self, legs, period: float = DEFAULT_PERIOD, **changes) -> PlanRunner:
         """A plan over ``legs`` for the plant's control period, with sweep field ``changes``."""
-        return PlanRunner(legs, lambda leg: sweep_config(self._cfg, period, **changes,
-                                                         b_values=leg.b_values))
+        return PlanRunner(legs, lambda leg: leg_config(self._cfg, leg, period, **changes))
 
     def _on_parameters(self, cfg: dict) -> None:
         self._cfg = cfg

@@ -24,6 +24,14 @@ Pure signal analysis of uniformly sampled sensor outputs (``w`` and ``w'`` at
   The sampled loop veers (the pair never coalesces exactly) and the margin,
   built from frequencies *and* dampings, is the one that sees it.
 - :class:`JumpDetector`: the amplitude jump of a subcritical onset.
+
+``estimate_modes(..., real=True)`` gives the non-oscillating modes instead,
+for a divergence (pitchfork) onset, where a real eigenvalue crosses zero:
+at a station at x = 1/4 (b = 0, h = 0.0005) the first mode's frequency falls
+from 7.9 at a = 0 to 0.67 at 1 % short of the pitchfork (a* = 57.45) with its
+decay rate on a plateau at -0.51, splits into two real modes ~0.2 % short of
+it, and the upper one crosses zero with slope ~1.1 per unit a (exact
+sampled-loop eigenvalues: -0.075 at 0.1 % short, +0.065 at 0.1 % past).
 """
 from __future__ import annotations
 
@@ -232,7 +240,8 @@ def _bootstrap_spread(y: np.ndarray, dt: float, order: int, s: np.ndarray, amps:
 
 def estimate_modes(t, channels, count: int = 2, *, order: int = DEFAULT_MODEL_ORDER,
                    band: tuple[float, float] = (0.0, math.inf),
-                   bootstrap: int = BOOTSTRAP_REPLICATES) -> tuple[ModeEstimate, ...]:
+                   bootstrap: int = BOOTSTRAP_REPLICATES,
+                   real: bool = False) -> tuple[ModeEstimate, ...]:
     """The ``count`` most energetic damped modes of a window, by a matrix pencil.
 
     Parameters
@@ -253,11 +262,16 @@ def estimate_modes(t, channels, count: int = 2, *, order: int = DEFAULT_MODEL_OR
     bootstrap : int
         Residual-bootstrap refits for the errors (>= 0); 0 leaves only the
         model-order term (each refit costs one more pencil, ~5 ms).
+    real : bool
+        The non-oscillating modes instead (``band`` is then ignored): poles
+        whose frequency is below half a cycle per window, which the window
+        cannot tell from a real exponential (one of a conjugate pair counts).
 
     Returns
     -------
     tuple of ModeEstimate
-        Sorted by frequency; fewer than ``count`` if the band holds fewer.
+        Sorted by frequency (``real``: by growth rate, largest first); fewer
+        than ``count`` if the band holds fewer.
 
     Raises
     ------
@@ -291,7 +305,13 @@ def estimate_modes(t, channels, count: int = 2, *, order: int = DEFAULT_MODEL_OR
     yd = yd[:, keep] / unit[keep]
     step = q * dt
     s, amps, residual = _pencil(yd, step, order)
-    upper = (s.imag > 0) & (s.imag >= low) & (s.imag <= high)
+    if real:  # a real pole is its own conjugate: its share of the signal counts once
+        resolution = math.pi / (t[-1] - t[0])
+        upper = (s.imag >= 0) & (s.imag <= resolution)
+        pairing = np.where(s.imag > 0, 2.0, 1.0)
+    else:
+        upper = (s.imag > 0) & (s.imag >= low) & (s.imag <= high)
+        pairing = np.full(s.shape, 2.0)
     if not upper.any():
         return ()
     # energy over the window of each mode in the weighted channels (conjugate pair: x 2)
@@ -300,10 +320,10 @@ def estimate_modes(t, channels, count: int = 2, *, order: int = DEFAULT_MODEL_OR
     with np.errstate(over="ignore", invalid="ignore"):
         sums = np.where(np.isclose(decay, 1.0), length,
                         (decay ** length - 1.0) / (decay - 1.0))
-    energy = 2.0 * (np.abs(amps) ** 2).sum(axis=1) * np.real(sums)
+    energy = pairing * (np.abs(amps) ** 2).sum(axis=1) * np.real(sums)
     total = energy[upper].sum()
     chosen = np.flatnonzero(upper)[np.argsort(-energy[upper])][:count]
-    chosen = chosen[np.argsort(s[chosen].imag)]
+    chosen = chosen[np.argsort(-s[chosen].real if real else s[chosen].imag)]
     richer = _pencil(yd, step, order + ORDER_PROBE)[0]
     spread = _bootstrap_spread(yd, step, order, s, amps, s[chosen], bootstrap) if bootstrap \
         else [(0.0, 0.0)] * chosen.size
@@ -315,7 +335,7 @@ def estimate_modes(t, channels, count: int = 2, *, order: int = DEFAULT_MODEL_OR
         # undo the block average's gain on this exponential, (1 - z^q) / (q (1 - z))
         z = np.exp(lam * dt)
         gain = 1.0 if q == 1 else (1 - z ** q) / (q * (1 - z))
-        scale[keep] = 2.0 * np.abs(amps[index] / gain) * unit[keep]
+        scale[keep] = pairing[index] * np.abs(amps[index] / gain) * unit[keep]
         modes.append(ModeEstimate(
             frequency=float(lam.imag), growth_rate=float(lam.real),
             amplitudes=tuple(float(v) for v in scale),

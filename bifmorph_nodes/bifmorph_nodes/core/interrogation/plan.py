@@ -1,9 +1,12 @@
 """A plan of (station, b) entries run as one sweep per station (issue 15), ROS-free.
 
-The plan is a list of entries, each a collocated sensor/actuator station and
-a slope gain ``b``. Consecutive entries at one station form a *leg*, swept by
-one :class:`.scheduler.SweepScheduler` over the leg's ``b`` values (strictly
-increasing, as a sweep's). Between two legs the panel is brought to rest and
+The plan is a list of entries, each a collocated sensor/actuator station, a
+slope gain ``b`` and the kind of boundary to find there. Consecutive entries
+at one station and of one kind form a *leg*, swept over the leg's ``b``
+values (strictly increasing, as a sweep's) by a
+:class:`.scheduler.SweepScheduler` (Hopf: a complex pair crosses) or a
+:class:`.pitchfork.PitchforkSweep` (pitchfork: a real mode's growth rate
+changes sign). Between two legs the panel is brought to rest and
 the loop moved:
 
 1. the leg's sweep ends ``done``: its last recovery cut the feedback and
@@ -18,9 +21,7 @@ A leg at :data:`..loop.controller.SAMPLE_STATION` (a plan without stations:
 the paper's run) starts at once, wherever the plant is, with the very events a
 bare sweep gives. Every gains event goes out as :class:`StationGains` (the
 leg's station) and every point as :class:`StationBoundaryFound` (its station
-and kind). The sweep locates Hopf points (its flutter-margin approach and
-growth-rate bisection follow an oscillating pair), so its points are of kind
-:data:`KIND_HOPF`.
+and kind).
 """
 from __future__ import annotations
 
@@ -28,25 +29,37 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from ..loop.controller import SAMPLE_STATION, same_station
-from ..validation import ParameterError, require_range, require_real, require_sorted_finite
+from ..validation import (
+    ParameterError,
+    require_choice,
+    require_range,
+    require_real,
+    require_sorted_finite,
+)
 from .config import SweepConfig
 from .events import BoundaryFound, Event, GainsCommand, MeasuredBoundaryPoint, PhaseChange
+from .pitchfork import KIND_PITCHFORK, PitchforkSweep
 from .scheduler import SweepScheduler
 
-#: Kind of the boundary points the sweep locates: a complex pair crossing.
+#: Kind of the boundary points the flutter sweep locates: a complex pair crossing.
 KIND_HOPF = "hopf"
+#: The sweep of each kind of boundary.
+SWEEPS = {KIND_HOPF: SweepScheduler, KIND_PITCHFORK: PitchforkSweep}
 #: Phases of a plan: a sweep's (:data:`.config.PHASES`) plus the move between legs.
 MOVING = "moving"
 
 
 @dataclass(frozen=True)
 class Leg:
-    """Consecutive plan entries at one station: the station and their ``b`` values."""
+    """Consecutive plan entries at one station, of one kind: the station, their ``b``
+    values and the kind of boundary (a key of :data:`SWEEPS`)."""
 
     station: float
     b_values: tuple[float, ...]
+    kind: str = KIND_HOPF
 
     def __post_init__(self):
+        require_choice("kind", self.kind, tuple(SWEEPS))
         name = "b_values"
         if self.station != SAMPLE_STATION:
             require_range("station", self.station, 0.0, 1.0, low_open=True, high_open=True)
@@ -55,8 +68,8 @@ class Leg:
         object.__setattr__(self, "b_values", values)
 
 
-def plan_legs(b_values, stations=()) -> tuple[Leg, ...]:
-    """The legs of the plan whose entry ``i`` is ``(stations[i], b_values[i])``.
+def plan_legs(b_values, stations=(), kinds=()) -> tuple[Leg, ...]:
+    """The legs of the plan whose entry ``i`` is ``(stations[i], b_values[i], kinds[i])``.
 
     Parameters
     ----------
@@ -65,12 +78,15 @@ def plan_legs(b_values, stations=()) -> tuple[Leg, ...]:
     stations : sequence of float
         The station of every entry (x in (0, 1)), as many as ``b_values``; empty:
         every entry at :data:`SAMPLE_STATION` (wherever the plant is).
+    kinds : sequence of str
+        The kind of every entry (``'hopf'`` or ``'pitchfork'``), as many as
+        ``b_values``, or one for all; empty: every entry Hopf.
 
     Raises
     ------
     ParameterError
-        If the lengths differ, a station lies outside (0, 1), or the ``b`` values
-        of one leg are not strictly increasing (each named).
+        If the lengths differ, a station lies outside (0, 1), a kind is unknown,
+        or the ``b`` values of one leg are not strictly increasing (each named).
     """
     b_values = [require_real(f"b_values[{i}]", b) for i, b in enumerate(b_values)]
     if not b_values:
@@ -80,14 +96,21 @@ def plan_legs(b_values, stations=()) -> tuple[Leg, ...]:
         raise ParameterError(
             f"stations must give one station per b value (or none), got {len(stations)} "
             f"stations for {len(b_values)} b values")
-    legs: list[tuple[float, list[float]]] = []
-    for i, (station, b) in enumerate(zip(stations, b_values, strict=True)):
+    kinds = list(kinds) or [KIND_HOPF]
+    kinds = kinds * len(b_values) if len(kinds) == 1 else kinds
+    if len(kinds) != len(b_values):
+        raise ParameterError(
+            f"kinds must give one kind per b value (or one for all), got {len(kinds)} "
+            f"kinds for {len(b_values)} b values")
+    legs: list[tuple[float, str, list[float]]] = []
+    for i, (station, b, kind) in enumerate(zip(stations, b_values, kinds, strict=True)):
         station = require_real(f"stations[{i}]", station)
-        if legs and same_station(legs[-1][0], station):
-            legs[-1][1].append(b)
+        kind = require_choice(f"kinds[{i}]", kind, tuple(SWEEPS))
+        if legs and same_station(legs[-1][0], station) and legs[-1][1] == kind:
+            legs[-1][2].append(b)
         else:
-            legs.append((station, [b]))
-    return tuple(Leg(station, tuple(values)) for station, values in legs)
+            legs.append((station, kind, [b]))
+    return tuple(Leg(station, tuple(values), kind) for station, kind, values in legs)
 
 
 @dataclass(frozen=True)
@@ -108,7 +131,7 @@ class StationBoundaryFound:
 
 
 class PlanRunner:
-    """Runs the legs of a plan, one :class:`SweepScheduler` each (see the module notes).
+    """Runs the legs of a plan, one sweep of the leg's kind each (see the module notes).
 
     Parameters
     ----------
@@ -116,7 +139,8 @@ class PlanRunner:
         From :func:`plan_legs`.
     config_for : callable
         ``config_for(leg) -> SweepConfig``: the sweep's configuration for a leg
-        (its ``b_values`` are the leg's).
+        (its ``b_values`` are the leg's; a pitchfork leg's ``a_step`` points
+        towards the divergence and its ``beta`` is not negative).
 
     Call :meth:`start`, then :meth:`on_sample` for every sample; act on the events.
     """
@@ -128,7 +152,7 @@ class PlanRunner:
         self._config_for = config_for
         self.points: list[StationBoundaryFound] = []
         self._leg = 0
-        self.scheduler = SweepScheduler(config_for(self.legs[0]))
+        self.scheduler = SWEEPS[self.legs[0].kind](config_for(self.legs[0]))
         self._moving = False
 
     @property
@@ -185,7 +209,7 @@ class PlanRunner:
 
     def _begin_leg(self, events: list[Event]) -> list[Event]:
         leg = self.leg
-        self.scheduler = SweepScheduler(self._config_for(leg))
+        self.scheduler = SWEEPS[leg.kind](self._config_for(leg))
         if leg.station == SAMPLE_STATION:
             events.extend(self._tagged(self.scheduler.start()))
             return events
@@ -204,7 +228,7 @@ class PlanRunner:
             if isinstance(event, GainsCommand):
                 event = StationGains(event, leg.station)
             elif isinstance(event, BoundaryFound):
-                event = StationBoundaryFound(event.point, leg.station, KIND_HOPF)
+                event = StationBoundaryFound(event.point, leg.station, leg.kind)
                 self.points.append(event)
             tagged.append(event)
         return tagged

@@ -1,0 +1,340 @@
+"""The pitchfork (divergence) sweep: locate where a real mode's growth rate changes sign.
+
+A station off the flutter mode's antinode (x = 1/4) has no flutter Hopf point
+for a in [-3000, 0]; its loop diverges at positive a: a real eigenvalue
+crosses zero (NOTES.md, :mod:`..analysis.onset`). The flutter sweep
+(:class:`.scheduler.SweepScheduler`) follows an oscillating pair and cannot
+see it, so a supercritical pitchfork is swept here, one ``b`` at a time, with
+the same configuration, events and interface:
+
+1. *approaching*: dwell-and-kick probes from ``a_start`` in steps of
+   ``a_step`` (positive: towards the divergence); each probe's free response
+   gives its non-oscillating modes (``estimate_modes(..., real=True)``); a
+   probe is unstable when the largest real growth rate is positive by more
+   than its error, or when ``|w|`` reached ``jump_amplitude`` (the panel left
+   for a buckled state). Before the split into two real modes (~0.2 % short
+   of the onset at x = 1/4) the critical mode still oscillates: no real mode,
+   a stable probe.
+2. *bisecting*: regula falsi on the real growth rate between the last stable
+   and the first unstable probe (bisection while the stable end has no real
+   mode), until the bracket is narrower than ``tolerance`` of ``|a|``. The
+   point is the zero of the growth rate interpolated in the bracket.
+3. *recovering*: after an unstable probe and after the point, the feedback
+   is cut until ``|w|`` stayed below ``rest_amplitude`` for ``settle``.
+
+A subcritical pitchfork (a destabilizing cubic, ``beta < 0``) would jump past
+the onset to a far branch that only a quintic bounds (Section 2.1); its
+design is not part of this sweep, which refuses ``beta < 0``. Safety as in
+the flutter sweep: ``|w| >= amplitude_limit`` cuts the feedback, then aborts
+or recovers and moves on (``on_limit``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..analysis.onset import BOOTSTRAP_REPLICATES, estimate_modes
+from ..validation import ParameterError, require_sorted_finite
+from .config import BRACKET_GUARD, GROWTH_RATE_ERROR_FLOOR, SweepConfig
+from .events import (
+    BoundaryFound,
+    Event,
+    GainsCommand,
+    MeasuredBoundaryPoint,
+    PhaseChange,
+    Progress,
+    SweepStatus,
+)
+from .probing import normal_cdf
+
+#: Kind of the boundary points this sweep locates.
+KIND_PITCHFORK = "pitchfork"
+#: Real modes that carry less than this share of a probe's slow signal are not
+#: judged (a trace of the fast partner mode, or round-off).
+MIN_REAL_ENERGY = 0.01
+#: Growth rate errors that make a probe's sign certain (normal quantile).
+DECISIVE_SIGMAS = 3.0
+
+
+@dataclass(frozen=True)
+class RealProbe:
+    """One dwell probe: its ``a``, the largest real growth rate (None: no real mode), its
+    error, whether the probe was unstable and the peak ``|w|`` of its record."""
+
+    a: float
+    growth_rate: float | None
+    error: float
+    unstable: bool
+    peak: float
+
+
+class PitchforkSweep:
+    """The pitchfork sweep state machine (see the module notes).
+
+    Parameters
+    ----------
+    config : SweepConfig
+        ``a_start`` on the stable side and ``a_step`` towards the divergence;
+        ``beta`` must not be negative (supercritical design).
+
+    Same interface as :class:`.scheduler.SweepScheduler`: :meth:`start`,
+    :meth:`on_sample`, :meth:`stop`, :meth:`restart_current`, :meth:`status`,
+    :attr:`phase`, :attr:`points`, :attr:`config`.
+    """
+
+    def __init__(self, config: SweepConfig):
+        if not isinstance(config, SweepConfig):
+            raise ParameterError(f"config must be a SweepConfig, got {type(config).__name__}")
+        if config.beta < 0:
+            raise ParameterError(
+                f"beta must be >= 0 for the pitchfork sweep (a supercritical design; a "
+                f"subcritical pitchfork needs beta w^3 - gamma w^5), got {config.beta:g}")
+        self.config = config
+        self.phase = "idle"
+        self.points: list[MeasuredBoundaryPoint] = []
+        self._queue: list[float] = []
+        self._b: float | None = None
+        self._a: float | None = None
+        self._last_step: int | None = None
+        self._time: float | None = None
+        self._record: list[tuple[float, float, float]] = []
+        self._probe_start: float | None = None
+        self._rest_since: float | None = None
+        self._recovery_start: float | None = None
+        self._after_rest = ""
+        self._b_start = 0.0
+        self._probes: list[RealProbe] = []
+        self._lower: RealProbe | None = None
+        self._upper: RealProbe | None = None
+
+    # -- control ---------------------------------------------------------------------
+
+    def start(self, b_values=None) -> list[Event]:
+        """Begin a sweep over ``b_values`` (default: the config's)."""
+        values = self.config.b_values if b_values is None else \
+            require_sorted_finite("b_values", b_values)
+        self._queue = list(values)
+        return self._next_b([])
+
+    def stop(self) -> list[Event]:
+        """Abort now: cut the feedback."""
+        if self.phase in ("idle", "done", "aborted"):
+            return []
+        events: list[Event] = [self._cut()]
+        self._enter("aborted", "stopped on request", events)
+        return events
+
+    def restart_current(self) -> list[Event]:
+        """Measure the current ``b`` again from the start, after rest (a plant fault)."""
+        if self.phase in ("idle", "done", "aborted") or self._b is None:
+            return []
+        self._queue.insert(0, self._b)
+        events: list[Event] = []
+        self._recover("next", events)
+        return events
+
+    def status(self) -> SweepStatus:
+        """Phase, gains, bracket and the last probe's real growth rate."""
+        last = self._probes[-1] if self._probes else None
+        return SweepStatus(
+            phase=self.phase, a=self._a, b=self._b,
+            bracket=(self._lower.a if self._lower else None,
+                     self._upper.a if self._upper else None),
+            predicted_a=None, growth_rate=last.growth_rate if last else None,
+            frequencies=(), probes=len(self._probes), points=len(self.points),
+            sim_time=None if self._time is None else self._time - self._b_start)
+
+    # -- samples -----------------------------------------------------------------------
+
+    def on_sample(self, step: int, sim_time: float, displacement: float,
+                  slope: float) -> list[Event]:
+        """Feed one sensor sample; returns the events it causes (often none)."""
+        if self.phase in ("idle", "done", "aborted"):
+            return []
+        if self._last_step is not None and step <= self._last_step:
+            return []
+        self._last_step, self._time = step, sim_time
+        c = self.config
+        events: list[Event] = []
+        if self.phase == "recovering":  # the feedback is cut already
+            self._rest(displacement, events)
+            return events
+        if not (math.isfinite(displacement) and math.isfinite(slope)) or \
+                abs(displacement) >= c.amplitude_limit:
+            self._on_limit(displacement, events)
+            return events
+        if self._probe_start is None:
+            self._probe_start = sim_time
+        if sim_time - self._probe_start < c.settle:
+            return events
+        self._record.append((sim_time, displacement, slope))
+        if abs(displacement) >= c.jump_amplitude or \
+                sim_time - self._probe_start >= c.settle + c.dwell:
+            self._on_probe(self._measure(), events)
+        return events
+
+    # -- probes ------------------------------------------------------------------------
+
+    def _begin_probe(self, a: float, events: list[Event]) -> None:
+        c = self.config
+        self._a, self._record, self._probe_start = a, [], None
+        events.append(GainsCommand(a, self._b, c.beta, c.gamma, c.force_limit, True,
+                                   c.kick_force, c.kick_samples))
+
+    def _measure(self) -> RealProbe:
+        data = np.array(self._record)
+        peak = float(np.abs(data[:, 1]).max())
+        if peak >= self.config.jump_amplitude:  # diverged during the dwell: unstable
+            return RealProbe(self._a, None, math.inf, True, peak)
+        modes = [m for m in estimate_modes(data[:, 0], data[:, 1:], count=2, real=True,
+                                           bootstrap=BOOTSTRAP_REPLICATES)
+                 if m.energy_fraction >= MIN_REAL_ENERGY]
+        if not modes:  # the critical mode still oscillates: the stable side
+            return RealProbe(self._a, None, 0.0, False, peak)
+        top = modes[0]
+        error = math.hypot(top.growth_rate_error, GROWTH_RATE_ERROR_FLOOR)
+        return RealProbe(self._a, top.growth_rate, error, top.growth_rate > 0, peak)
+
+    def _on_probe(self, probe: RealProbe, events: list[Event]) -> None:
+        c = self.config
+        self._probes.append(probe)
+        rate = "no real mode" if probe.growth_rate is None else f"sigma = {probe.growth_rate:.4g}"
+        events.append(Progress(f"b={self._b:g}: a={probe.a:.6g}: {rate}"
+                               f"{' (unstable)' if probe.unstable else ''}"))
+        if probe.unstable:
+            self._upper = probe
+        else:
+            self._lower = probe
+        if self._upper is None:
+            if len(self._probes) >= c.max_probes:
+                self._give_up(f"no divergence within {c.max_probes} probes", events)
+                return
+            self._begin_probe(probe.a + c.a_step, events)
+            return
+        if self._lower is None:
+            self._give_up(f"unstable already at a_start = {c.a_start:g}", events)
+            return
+        lower, upper = self._lower, self._upper
+        if abs(upper.a - lower.a) <= c.tolerance * abs(upper.a):
+            self._found(events)
+            return
+        if len(self._probes) >= c.max_probes:
+            self._give_up(f"bracket still {abs(upper.a - lower.a):.3g} wide after "
+                          f"{c.max_probes} probes", events)
+            return
+        if self.phase != "bisecting":
+            self._enter("bisecting", f"b={self._b:g}: divergence between a={lower.a:.6g} "
+                        f"and {upper.a:.6g}", events)
+        if probe.unstable:
+            self._recover("bisect", events)  # a diverging probe leaves the panel deflected
+            return
+        self._begin_probe(self._next_a(), events)
+
+    def _zero_estimate(self) -> float:
+        """Where the real growth rate crosses zero: the secant through the bracket's ends,
+        or its middle while the stable end has no real mode."""
+        lower, upper = self._lower, self._upper
+        if lower.growth_rate is None or upper.growth_rate is None or \
+                not upper.growth_rate > lower.growth_rate:
+            return 0.5 * (lower.a + upper.a)
+        return lower.a - lower.growth_rate * (upper.a - lower.a) / (
+            upper.growth_rate - lower.growth_rate)
+
+    def _next_a(self) -> float:
+        a = self._zero_estimate()
+        low, high = sorted((self._lower.a, self._upper.a))
+        guard = BRACKET_GUARD * (high - low)  # Illinois-style: never glued to an end
+        return min(max(a, low + guard), high - guard)
+
+    def _found(self, events: list[Event]) -> None:
+        lower, upper = self._lower, self._upper
+        a = self._zero_estimate()
+        # the bracket holds the sign change if both ends' signs are right
+        p_lower = 1.0 if lower.growth_rate is None else normal_cdf(-lower.growth_rate /
+                                                                    lower.error)
+        p_upper = 1.0 if upper.growth_rate is None else normal_cdf(upper.growth_rate /
+                                                                    upper.error)
+        decisive = all(p.growth_rate is None or abs(p.growth_rate) >= DECISIVE_SIGMAS * p.error
+                       for p in (lower, upper))
+        point = MeasuredBoundaryPoint(
+            a=a, b=self._b, a_lower=min(lower.a, upper.a), a_upper=max(lower.a, upper.a),
+            confidence_level=p_lower * p_upper, frequency=0.0, amplitude=upper.peak,
+            subcritical=False, confirmed=decisive, strategy="pitchfork",
+            probes=len(self._probes), sim_time=self._time - self._b_start)
+        self.points.append(point)
+        events.append(BoundaryFound(point))
+        self._recover("next", events)
+
+    def _give_up(self, reason: str, events: list[Event]) -> None:
+        events.append(Progress(f"b={self._b:g}: no boundary point ({reason})"))
+        self._recover("next", events)
+
+    # -- rest and the next b -----------------------------------------------------------
+
+    def _cut(self) -> GainsCommand:
+        c = self.config
+        return GainsCommand(self._a if self._a is not None else c.a_start,
+                            self._b if self._b is not None else 0.0, c.beta, c.gamma,
+                            c.force_limit, False)
+
+    def _recover(self, then: str, events: list[Event]) -> None:
+        """Cut the feedback; once at rest, ``then``: 'bisect' (next probe) or 'next' (b)."""
+        events.append(self._cut())
+        self._after_rest = then
+        self._rest_since = self._recovery_start = None
+        self._enter("recovering", f"back to rest (|w| < {self.config.rest_amplitude:g})",
+                    events)
+
+    def _rest(self, w: float, events: list[Event]) -> None:
+        c = self.config
+        if self._recovery_start is None:
+            self._recovery_start = self._time
+        if not abs(w) < c.rest_amplitude:  # NaN is not rest
+            self._rest_since = None
+            if self._time - self._recovery_start > c.recovery_timeout:
+                self._enter("aborted", f"the plant did not come to rest within "
+                            f"{c.recovery_timeout:g} time units", events)
+            return
+        if self._rest_since is None:
+            self._rest_since = self._time
+        if self._time - self._rest_since < c.settle:
+            return
+        events.append(Progress(f"at rest after {self._time - self._recovery_start:.3g} "
+                               f"time units of recovery"))
+        if self._after_rest == "bisect":
+            self._enter("bisecting", f"b={self._b:g}: bisecting again", events)
+            self._begin_probe(self._next_a(), events)
+        else:
+            self._next_b(events)
+
+    def _on_limit(self, w: float, events: list[Event]) -> None:
+        c = self.config
+        message = f"|w| = {abs(w):.3g} reached the limit {c.amplitude_limit:g}: feedback cut"
+        events.append(Progress(message))
+        if c.on_limit == "abort":
+            events.append(self._cut())
+            self._enter("aborted", message, events)
+            return
+        self._recover("limit", events)
+
+    def _next_b(self, events: list[Event]) -> list[Event]:
+        if self._after_rest == "limit":  # the b that hit the limit is given up
+            self._after_rest = ""
+        if not self._queue:
+            self._enter("done", f"sweep finished: {len(self.points)} boundary points", events)
+            return events
+        c = self.config
+        self._b = self._queue.pop(0)
+        self._b_start = self._time if self._time is not None else 0.0
+        self._probes, self._lower, self._upper = [], None, None
+        self._enter("approaching", f"b={self._b:g}: approaching the divergence from "
+                    f"a={c.a_start:.6g} (pitchfork)", events)
+        self._begin_probe(c.a_start, events)
+        return events
+
+    def _enter(self, phase: str, message: str, events: list[Event]) -> None:
+        self.phase = phase
+        events.append(PhaseChange(phase, message))
+
