@@ -4,7 +4,9 @@ A station at x = 1/4 (b = 0, h = 0.0005) has no flutter Hopf point; its loop
 diverges at a* = 57.445, where a real eigenvalue of the sampled map crosses
 z = 1 (``pitchfork_point``, exact: the static gain). The real-mode fit of a
 kicked response must give that eigenvalue's growth rate on both sides, and the
-sweep, driven against the sampled loop, must bracket a* within its tolerance.
+sweep, with the scheduler node's pitchfork settings and driven against the
+simulated plant (the plant node's integrator, stretching included), must
+bracket a* within its tolerance.
 """
 from __future__ import annotations
 
@@ -14,7 +16,12 @@ import pytest
 from bifmorph_nodes.core.analysis.boundary import pitchfork_point
 from bifmorph_nodes.core.analysis.onset import estimate_modes
 from bifmorph_nodes.core.analysis.stability import SampledLoop, eigenvalues
-from bifmorph_nodes.core.interrogation import BoundaryFound, SweepConfig, run_sweep
+from bifmorph_nodes.core.interrogation import (
+    BoundaryFound,
+    SweepConfig,
+    run_sweep,
+    sampled_sweep_config,
+)
 from bifmorph_nodes.core.interrogation.pitchfork import PitchforkSweep
 from bifmorph_nodes.core.loop.feedback import FeedbackLaw
 from bifmorph_nodes.core.loop.simulation import SampledLoopSimulation
@@ -24,10 +31,11 @@ from bifmorph_nodes.core.validation import ParameterError
 H = 0.0005
 STATION = 0.25
 PANEL = PanelModel(PanelParameters(sensor_location=STATION, actuator_location=STATION))
-#: The sweep's settings: kicks small enough to stay linear near the soft static mode.
-CONFIG = dict(b_values=(0.0,), a_start=50.0, a_step=3.0, ramp_step=0.466, beta=0.0,
-              gamma=0.0, dwell=4.0, settle=0.5, kick_force=0.1, kick_samples=20,
-              max_probes=20)
+#: The scheduler node's pitchfork settings (nodes/scheduler.py): linear feedback from
+#: a = 20 in steps of 4, kicks of 0.1; the other fields at their defaults.
+CONFIG = dict(b_values=(0.0,), a_start=20.0, a_step=4.0, ramp_step=0.466, beta=0.0,
+              gamma=0.0, kick_force=0.1)
+TOLERANCE = SweepConfig().tolerance
 
 
 @pytest.fixture(scope="module")
@@ -56,15 +64,15 @@ def test_the_real_mode_fit_gives_the_exact_growth_rate_across_the_divergence(
 
 
 def test_the_sweep_brackets_the_divergence_within_its_tolerance(divergence):
-    sweep = PitchforkSweep(SweepConfig(**CONFIG))
-    simulation = SampledLoopSimulation(PANEL, FeedbackLaw(a=0.0), H, hold="zoh",
+    sweep = PitchforkSweep(sampled_sweep_config(H, **CONFIG))
+    simulation = SampledLoopSimulation(PANEL, FeedbackLaw(a=0.0), H, hold="integrator",
                                        enabled=False)
     events = run_sweep(sweep, simulation, max_time=300.0)
     (point,) = [e.point for e in events if isinstance(e, BoundaryFound)]
     assert sweep.phase == "done"
     assert point.a_lower <= divergence <= point.a_upper
-    assert point.a_upper - point.a_lower <= 1e-3 * point.a_upper  # the default tolerance
-    assert abs(point.a - divergence) <= 1e-3 * divergence
+    assert point.a_upper - point.a_lower <= TOLERANCE * point.a_upper
+    assert abs(point.a - divergence) <= TOLERANCE * divergence
     assert point.frequency == 0.0 and not point.subcritical and point.confirmed
 
 

@@ -20,7 +20,7 @@ the same configuration, events and interface:
    mode), until the bracket is narrower than ``tolerance`` of ``|a|``. The
    point is the zero of the growth rate interpolated in the bracket.
 3. *recovering*: after an unstable probe and after the point, the feedback
-   is cut until ``|w|`` stayed below ``rest_amplitude`` for ``settle``.
+   is cut until ``|w|`` stayed below ``rest_amplitude`` for :data:`REST_WINDOW`.
 
 A subcritical pitchfork (a destabilizing cubic, ``beta < 0``) would jump past
 the onset to a far branch that only a quintic bounds (Section 2.1); its
@@ -56,6 +56,11 @@ KIND_PITCHFORK = "pitchfork"
 MIN_REAL_ENERGY = 0.01
 #: Growth rate errors that make a probe's sign certain (normal quantile).
 DECISIVE_SIGMAS = 3.0
+#: Time |w| must stay below ``rest_amplitude`` to count as rest (tau): two periods of
+#: the free panel's first mode (omega = 7.9 at x = 1/4, a = 0), so a zero crossing of
+#: a ringing panel is not taken for rest (measured: with 0.05 the next probe started
+#: on a deflected panel and read 57.30, short of a* = 57.445, as diverging).
+REST_WINDOW = 1.6
 
 
 @dataclass(frozen=True)
@@ -299,7 +304,7 @@ class PitchforkSweep:
             return
         if self._rest_since is None:
             self._rest_since = self._time
-        if self._time - self._rest_since < c.settle:
+        if self._time - self._rest_since < max(c.settle, REST_WINDOW):
             return
         events.append(Progress(f"at rest after {self._time - self._recovery_start:.3g} "
                                f"time units of recovery"))
