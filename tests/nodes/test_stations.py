@@ -9,9 +9,9 @@ another station gets zero force and the move (LAW_MOVING).
 from __future__ import annotations
 
 from bifmorph_msgs.msg import ActuatorCommand, FeedbackGains, SensorSample
-from bifmorph_nodes import topics
-from bifmorph_nodes.core.panel import PanelModel, PanelParameters
-from bifmorph_nodes.core.sampled_plant import SampledPlant
+from bifmorph_nodes.core.loop.sampled_plant import SampledPlant
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters
+from bifmorph_nodes.ros import topics
 
 from .node_probe import assert_start_up_refused
 from .test_plant import start_plant
