@@ -1,4 +1,7 @@
-"""Checks of a recorded bag with the mcap library and rclpy (not the project's reader).
+"""Checks of a recorded bag with the mcap libraries (not the project's reader).
+
+Messages are decoded with the definition the bag holds (``mcap_ros2``), so a bag
+recorded before a field was added to its type reads as it was written.
 
 * :func:`order_problems`: the equivalent of ``mcap doctor --strict-message-order``:
   messages read in file order have non-decreasing log times, and no two chunks'
@@ -16,9 +19,7 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
-from rclpy.serialization import deserialize_message
-
-from bifmorph_msgs.msg import ActuatorCommand, SensorSample
+from mcap_ros2.decoder import DecoderFactory
 
 SENSOR = "/sensor/sample"
 COMMAND = "/actuator/command"
@@ -58,12 +59,23 @@ def order_problems(path: Path) -> list[str]:
 
 
 def _raw(bag: Path):
-    """``(topic, schema name, publish_time, data)`` of every message, in file order."""
+    """``(topic, schema, publish_time, data)`` of every message, in file order."""
     for path in mcap_files(bag):
         with open(path, "rb") as stream:
             for schema, channel, message in make_reader(stream).iter_messages(
                     log_time_order=False):
-                yield channel.topic, schema.name, message.publish_time, message.data
+                yield channel.topic, schema, message.publish_time, message.data
+
+
+_DECODERS: dict = {}  # (type, definition) -> decoder; schema ids differ between files
+
+
+def _decoded(schema, data: bytes):
+    """A message decoded with the definition its bag recorded."""
+    key = (schema.name, schema.data)
+    if key not in _DECODERS:
+        _DECODERS[key] = DecoderFactory().decoder_for("cdr", schema)
+    return _DECODERS[key](data)
 
 
 def _stamp(data: bytes) -> float:
@@ -87,10 +99,9 @@ def _with_header(schema_data: bytes) -> bool:
 def loop_steps(bag: Path) -> dict[str, list[int]]:
     """Steps of the recorded samples and commands, in file order."""
     steps = {SENSOR: [], COMMAND: []}
-    types = {SENSOR: SensorSample, COMMAND: ActuatorCommand}
-    for topic, _, _, data in _raw(bag):
+    for topic, schema, _, data in _raw(bag):
         if topic in steps:
-            steps[topic].append(deserialize_message(data, types[topic]).step)
+            steps[topic].append(_decoded(schema, data).step)
     return steps
 
 
@@ -111,13 +122,13 @@ def stamps_off_the_sim_clock(bag: Path, lag: int) -> list[str]:
             for schema in make_reader(stream).get_summary().schemas.values():
                 with_header[schema.name] = _with_header(schema.data)
     sent, sim_times, period, stamped = [], [], 0.0, []
-    for topic, schema_name, publish_time, data in _raw(bag):
+    for topic, schema, publish_time, data in _raw(bag):
         if topic == SENSOR:
-            sample = deserialize_message(data, SensorSample)
+            sample = _decoded(schema, data)
             sent.append(publish_time)
             sim_times.append(sample.sim_time)
             period = sample.control_period
-        if with_header[schema_name]:
+        if with_header[schema.name]:
             stamped.append((topic, publish_time, _stamp(data)))
     order = sorted(range(len(sent)), key=sent.__getitem__)
     sent = [sent[i] for i in order]
