@@ -261,7 +261,8 @@ class SchedulerNode(Node):
             return response
         try:
             changes = {"strategy": request.strategy} if request.strategy else {}
-            legs = plan_legs(request.b_values, request.station_positions) \
+            # a request's entries take the configured kinds (one for all, or one each)
+            legs = plan_legs(request.b_values, request.station_positions, self._cfg["kinds"]) \
                 if request.b_values or request.station_positions else self._cfg["legs"]
             if request.scenario:
                 self._scenario = request.scenario
