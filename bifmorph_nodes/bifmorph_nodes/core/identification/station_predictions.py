@@ -21,7 +21,6 @@ from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
-import scipy.linalg as sl
 
 from ..analysis.boundary import first_instability
 from ..analysis.stability import (
@@ -30,6 +29,7 @@ from ..analysis.stability import (
     require_loop,
     stiffness_row_sensitivities,
 )
+from ..analysis.station_boundary import static_pitchfork, stiffness_ratio_operator
 from ..models.panel import PanelModel, PanelParameters, section_damage
 from ..validation import (
     ConvergenceError,
@@ -152,10 +152,9 @@ class PanelBoundaryModel(ModelHopfMixin):
       levels); the critical eigenvalue must be complex. Gradient: the
       exact eigenvalue derivative of the loop's own map
       (:func:`..analysis.stability.stiffness_row_sensitivities`) over ``d sigma / d a``.
-    - Pitchfork: exact. With ``g = C L^-1 B`` (the static gain of the stiffness
-      ``L``), ``det(L + B [a b] C) = det(L) (1 + a g0 + b g1)``, so
-      ``a* = -(1 + b g1) / g0`` and ``d a* = -(a* dg0 + b dg1) / g0`` with
-      ``dg = -C L^-1 dL L^-1 B`` (one row of ``L`` per node).
+    - Pitchfork: exact, from statics (:func:`..analysis.station_boundary.static_pitchfork`:
+      ``a* = -(1 + b g1) / g0`` with the static gain ``g = C L^-1 B``, and its
+      exact derivative).
     """
 
     def __init__(self, baseline_params: PanelParameters, loop=CONTINUOUS, *,
@@ -180,9 +179,7 @@ class PanelBoundaryModel(ModelHopfMixin):
         self.locations = tuple(float(x) for x in locations)
         self._nodes = np.array(nodes, dtype=int)
         self._baseline_ratio = model.stiffness_ratio[self._nodes]
-        d2 = model.second_difference
-        # row j: d(stiffness)/d(S_r at node j) (panel.py: L = diag(S_r)(-D4 + R_x D2) - lambda D1)
-        self._stiffness_by_ratio = (-(d2 @ d2) + baseline_params.inplane_load * d2).tocsr()
+        self._stiffness_by_ratio = stiffness_ratio_operator(model)
         self._plants: OrderedDict = OrderedDict()
         self._points: dict = {}
         # station -> [(b, levels, a, eigenvalue, gradient, slope)] of the solved Hopf points
@@ -239,7 +236,7 @@ class PanelBoundaryModel(ModelHopfMixin):
         if key not in self._points:
             plant = self._plant(station, level_key)
             if kind == "pitchfork":
-                self._points[key] = self._pitchfork(plant, b)
+                self._points[key] = self._pitchfork(plant, b, levels)
             else:
                 self._points[key] = self._hopf(plant, station, b, levels)
             self.solves += 1
@@ -264,19 +261,11 @@ class PanelBoundaryModel(ModelHopfMixin):
         # S_r,j = S_r0,j (1 - level_j): d/dlevel_j = -S_r0,j d/dS_r,j
         return -self._baseline_ratio * da_dratio[self._nodes]
 
-    def _pitchfork(self, plant: PanelModel, b: float) -> tuple[float, np.ndarray]:
-        stiffness = plant.stiffness_operator.toarray()
-        lu = sl.lu_factor(stiffness)
-        static = sl.lu_solve(lu, plant.input_vector)                     # L^-1 B
-        adjoint = sl.lu_solve(lu, plant.output_matrix.T, trans=1)        # L^-T C^T
-        gain = plant.output_matrix @ static
-        if abs(gain[0]) < 1e-14 * max(1.0, abs(gain[1])):
-            raise ConvergenceError(f"no pitchfork at b = {b:g}: the static gain to w vanishes")
-        a = float(-(1.0 + b * gain[1]) / gain[0])
-        row_change = self._stiffness_by_ratio @ static                   # dL_j L^-1 B, row j
-        d_gain = -adjoint * row_change[:, None]                          # (dof, 2)
-        da_dratio = -(a * d_gain[:, 0] + b * d_gain[:, 1]) / gain[0]
-        return a, self._to_level_gradient(da_dratio)
+    def _pitchfork(self, plant: PanelModel, b: float, levels: np.ndarray
+                   ) -> tuple[float, np.ndarray]:
+        a, per_own_level = static_pitchfork(plant, b)
+        # its level is a loss of the damaged plant's own ratio S_r,j = S_r0,j (1 - l_j)
+        return a, per_own_level[self._nodes] / (1.0 - levels)
 
     def _hopf(self, plant: PanelModel, station: float, b: float, levels: np.ndarray
               ) -> tuple[float, np.ndarray]:
