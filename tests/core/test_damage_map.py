@@ -172,6 +172,16 @@ def test_identifiability_is_the_cramer_rao_bound_of_the_points(model):
     assert not all(result.identifiable) and any(result.identifiable)
 
 
+def test_a_deviation_too_few_points_can_place_is_low_confidence_not_healthy(model):
+    """Two points of one station: a damage takes two parameters and leaves no dof."""
+    points = synthetic_points(model, [(0.5, "hopf", -5.0), (0.5, "hopf", 5.0)], {0.625: 0.05},
+                              relative_sigma=RELATIVE_SIGMA, rng=np.random.default_rng(4))
+    result = DamageMapper(model).fit(points)
+    assert not result.damage_detected and result.low_confidence
+    assert result.selection[0][1] > stats.chi2.ppf(1 - SELECTION_ALPHA, 2)
+    assert result.summary.startswith("boundary deviates") and "too few" in result.summary
+
+
 def test_old_points_mean_a_hopf_point_at_the_middle_station():
     old = BoundaryObservation(a=-420.0, b=0.0, sigma=0.1)
     (obs,) = station_observations([old])

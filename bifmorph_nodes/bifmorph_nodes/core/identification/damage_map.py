@@ -395,17 +395,23 @@ class DamageMapper:
         best = _Fit((), healthy_levels, float(self._rw @ self._rw), self._a0, self._s)
         selection = [(0, best.chi2)]
         previous = [best]
+        # why the search stopped short of a fit the test accepts (for the summary)
+        stopped = f"at most {self.max_damages} damages are tried"
         for count in range(1, self.max_damages + 1):
             if best.chi2 <= stats.chi2.ppf(1 - self.alpha, max(1, n - 2 * len(best.support))):
                 break
             if n - 2 * count < 1:
+                stopped = (f"{n} points are too few for {count} damage(s) (each takes a "
+                           "location and a level, and one degree of freedom must remain)")
                 break
             fits = self._best_of(count, previous)
             if not fits:
+                stopped = f"no plausible support of {count} damage(s) (levels in (0, 0.5])"
                 break
             selection.append((count, fits[0].chi2))
             gain = best.chi2 - fits[0].chi2
             if gain <= stats.chi2.ppf(1 - self.alpha, 2) or not self._significant(fits[0]):
+                stopped = f"{count} damage(s) improve the fit only insignificantly"
                 break
             best, previous = fits[0], fits
         if best.support:
@@ -413,7 +419,7 @@ class DamageMapper:
                 best = self._moved(best)
             except ConvergenceError as error:
                 self._failures.append(("move", len(best.support), str(error)))
-        return self._result(best, selection)
+        return self._result(best, selection, stopped)
 
     def _covariance(self, fit: _Fit) -> np.ndarray:
         jac = fit.gradient[:, fit.support] * self._w[:, None]
@@ -423,7 +429,7 @@ class DamageMapper:
         std = np.sqrt(np.diag(self._covariance(fit)))
         return bool(np.all(fit.levels[list(fit.support)] > self.detection_z * std))
 
-    def _result(self, fit: _Fit, selection) -> DamageMapResult:
+    def _result(self, fit: _Fit, selection, stopped: str) -> DamageMapResult:
         n = len(self._obs)
         x = np.array(self.locations)
         resid = (self._a - fit.predicted)
@@ -470,21 +476,26 @@ class DamageMapper:
             chi2=fit.chi2, dof=dof, fit_probability=probability,
             selection=tuple((int(k), float(c)) for k, c in selection),
             low_confidence=low_confidence, residual=float(np.sqrt(np.mean(resid ** 2))),
-            summary=self._summary(damages, identifiable, misfit, stations))
+            summary=self._summary(damages, identifiable, stations,
+                                  f"{stopped}, chi2 {fit.chi2:.4g} for {dof} dof" if misfit
+                                  else ""))
 
-    def _summary(self, damages, identifiable, misfit, stations) -> str:
+    def _summary(self, damages, identifiable, stations, misfit: str) -> str:
         seen = [x for x, ok in zip(self.locations, identifiable, strict=True) if ok]
         unseen = [x for x, ok in zip(self.locations, identifiable, strict=True) if not ok]
         where = (f"stations x = {', '.join(f'{s:g}' for s in stations)}; identifiable at "
                  f"x in [{location_ranges(seen, self._spacing)}]")
         if unseen:
             where += f", not at x in [{location_ranges(unseen, self._spacing)}]"
-        notes = "; the fit is rejected by the chi-square test (low confidence)" if misfit else ""
+        notes = (f"; low confidence: the chi-square test rejects this fit ({misfit})"
+                 if misfit else "")
         if self._failures:
             notes += (f"; {len(self._failures)} model boundary solves failed (first: "
                       f"{self._failures[0][2]})")
         if not damages:
-            return f"no damage detected ({where}){notes}"
+            # a rejected healthy fit is a deviation the points cannot place, not a healthy panel
+            verdict = "boundary deviates, no damage located" if misfit else "no damage detected"
+            return f"{verdict} ({where}){notes}"
         found = "; ".join(
             f"level {d.level:.3f} +- {d.level_std:.3f} at x = {d.location:.3f} +- "
             f"{d.location_std:.3f} (consistent x in "
