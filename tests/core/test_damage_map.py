@@ -2,9 +2,9 @@
 
 Synthetic points come from the boundary of damaged panels (m = 8 sections: a
 boundary solve costs milliseconds), three stations [0.25, 0.5, 0.75], their
-pitchfork (divergence) points and the Hopf points of the station at 1/2 (the
-other two have no flutter point towards a < 0), with noise at the sweep's
-sigma (0.03 % of |a|), seeded.
+pitchfork (divergence) points and the Hopf (flutter) points of the station at
+1/2, the paper's, each at b = -5, 0, 5, with noise at the sweep's sigma (0.03 %
+of |a|), seeded.
 """
 import math
 from types import SimpleNamespace
