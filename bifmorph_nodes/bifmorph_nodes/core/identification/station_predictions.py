@@ -8,7 +8,8 @@ panel only through :meth:`PanelBoundaryModel.predict`: for one observation
 ``(station, kind, b)`` and a damage state (a level at every candidate node)
 it gives the boundary ``a*`` and its gradient ``d a* / d level_j`` at every
 candidate. That is the one place to swap in other boundary solvers or
-sensitivities (e.g. the stations module's).
+sensitivities (the pitchfork's already come from
+:mod:`..analysis.station_boundary`).
 
 Damage model: candidate ``j`` is an interior node ``x_j``; a level ``l_j``
 is the paper's one-section stiffness loss centred there (:func:`..models.panel.section_damage`),
