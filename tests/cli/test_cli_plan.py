@@ -16,6 +16,7 @@ from bifmorph_nodes.cli import main
 from bifmorph_nodes.core.identification.planner import sigma_of
 from bifmorph_nodes.core.models.panel import PanelParameters
 from bifmorph_nodes.core.models.stations import station_plant
+from bifmorph_nodes.nodes.scheduler import configured_legs
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 #: A coarse grid: the run takes a few seconds.
@@ -31,11 +32,18 @@ def test_plan_writes_the_parameter_file_and_the_plot(tmp_path, capsys):
     params = yaml.safe_load(out.read_text())
     assert params["plant"]["ros__parameters"]["stations"] == report["stations"]
     plan = params["scheduler"]["ros__parameters"]
-    assert len(plan["plan_b"]) == len(report["points"]) >= 1
-    assert sum(1e-3 / t for t in plan["plan_tolerances"]) <= 6 + 1e-9
-    for x, b, a, tol, point in zip(plan["plan_stations"], plan["plan_b"],
-                                   plan["plan_a_expected"], plan["plan_tolerances"],
-                                   report["points"], strict=True):
+    assert len(plan["b_values"]) == len(report["points"]) >= 1
+    assert sum(1e-3 / t for t in plan["tolerances"]) <= 6 + 1e-9
+    # the scheduler takes the file as it is: one leg per entry, each with its precision
+    legs = configured_legs(plan["b_values"], plan["stations"], plan["kinds"],
+                           plan["tolerances"], plan["expected_a"])
+    assert [(leg.station, leg.b_values, leg.tolerance) for leg in legs] == [
+        (x, (b,), tol) for x, b, tol in zip(plan["stations"], plan["b_values"],
+                                            plan["tolerances"], strict=True)]
+    points = sorted(report["points"], key=lambda p: (p["station"], p["b"]))
+    for x, b, a, tol, point in zip(plan["stations"], plan["b_values"], plan["expected_a"],
+                                   plan["tolerances"], points, strict=True):
+        assert (x, b) == (point["station"], point["b"])
         plant = station_plant(PanelParameters(sections=40), x)
         gain = plant.output_matrix @ np.linalg.solve(plant.stiffness_operator.toarray(),
                                                      plant.input_vector)

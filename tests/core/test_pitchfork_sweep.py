@@ -32,9 +32,9 @@ H = 0.0005
 STATION = 0.25
 PANEL = PanelModel(PanelParameters(sensor_location=STATION, actuator_location=STATION))
 #: The scheduler node's pitchfork settings (nodes/scheduler.py): linear feedback from
-#: a = 20 in steps of 4, kicks of 0.1; the other fields at their defaults.
+#: a = 20 in steps of 4, kicks of 0.02; the other fields at their defaults.
 CONFIG = dict(b_values=(0.0,), a_start=20.0, a_step=4.0, ramp_step=0.466, beta=0.0,
-              gamma=0.0, kick_force=0.1)
+              gamma=0.0, kick_force=0.02)
 TOLERANCE = SweepConfig().tolerance
 
 
@@ -79,3 +79,4 @@ def test_the_sweep_brackets_the_divergence_within_its_tolerance(divergence):
 def test_a_subcritical_design_is_refused_by_name():
     with pytest.raises(ParameterError, match="beta must be >= 0 for the pitchfork sweep"):
         PitchforkSweep(SweepConfig(**{**CONFIG, "beta": -1e4}))
+

@@ -15,6 +15,7 @@ from bifmorph_nodes.core.interrogation.plan import (
     Leg,
     PlanRunner,
     StationGains,
+    expected_approach,
     plan_legs,
 )
 from bifmorph_nodes.core.loop.controller import SAMPLE_STATION
@@ -73,3 +74,17 @@ def test_between_legs_the_feedback_is_cut_and_the_next_station_named():
     assert any(isinstance(e, StationGains) and e.command.enabled and e.station == 0.75
                for e in started)
     assert plan.entry_count == 2
+
+
+def test_planned_entries_keep_their_precision_and_expected_divergence():
+    legs = plan_legs([0.0, 5.0, 0.0], [0.25, 0.25, 0.5], ["pitchfork"], [5e-4, 5e-4, 2.5e-4])
+    assert [(leg.station, leg.b_values, leg.tolerance) for leg in legs] == [
+        (0.25, (0.0, 5.0), 5e-4), (0.5, (0.0,), 2.5e-4)]
+    # an expected a* makes an entry its own leg, approached from 0.6 a* in steps of 0.05 a*
+    legs = plan_legs([0.0, 5.0], [0.25, 0.25], ["pitchfork"], [], [57.4, 44.6])
+    assert [leg.expected_a for leg in legs] == [57.4, 44.6]
+    assert expected_approach(50.0) == pytest.approx((30.0, 2.5))
+    with pytest.raises(ParameterError, match="tolerances must give one value per b value"):
+        plan_legs([0.0, 5.0, 6.0], [0.25] * 3, ["pitchfork"], [1e-3, 1e-3])
+    with pytest.raises(ParameterError, match="tolerance"):
+        plan_legs([0.0], [0.25], ["pitchfork"], [0.7])

@@ -102,8 +102,9 @@ def test_five_stations_make_every_section_identifiable(space):
     params = plan.parameters()
     assert params["plant"]["ros__parameters"]["stations"] == list(plan.stations)
     scheduler = params["scheduler"]["ros__parameters"]
-    assert len(scheduler["plan_b"]) == len(plan.points) == len(scheduler["plan_tolerances"])
-    assert set(scheduler["plan_kinds"]) == {"pitchfork"}
+    assert len(scheduler["b_values"]) == len(plan.points) == len(scheduler["tolerances"])
+    assert set(scheduler["kinds"]) == {"pitchfork"}
+    assert params["plant"]["ros__parameters"]["actuator_location"] == min(scheduler["stations"])
 
 
 def test_one_station_at_mid_panel_leaves_most_of_the_panel_unidentifiable(space):

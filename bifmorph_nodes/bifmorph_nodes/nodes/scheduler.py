@@ -60,11 +60,13 @@ from ..core.interrogation import (
 )
 from ..core.interrogation.pitchfork import KIND_PITCHFORK
 from ..core.interrogation.plan import (
+    EXPECTED_MAX_PROBES,
     KIND_HOPF,
     MOVING,
     PlanRunner,
     StationBoundaryFound,
     StationGains,
+    expected_approach,
     plan_legs,
 )
 from ..core.loop import controller as core_controller
@@ -95,8 +97,12 @@ PITCHFORK_A_STEP = 4.0
 #: Near a divergence the static mode is soft: the flutter sweep's kick (1) pushes
 #: |w| at x = 1/4 to 0.012 at 0.1 % past a*, where the stretching already bends the
 #: response (fitted growth rate -0.034 for the exact +0.065); a kick of 0.1 stays
-#: linear (+0.064).
-PITCHFORK_KICK_FORCE = 0.1
+#: linear (+0.064) at 0.1 % past a*, but just past a* (supercritical: the new equilibria
+#: are |w| = 0.0097 sqrt(a - a*)) its response of |w| ~ 3e-3 settles onto one and reads
+#: stable: with 10 % loss at x = 1/4 and a tolerance of 2.5e-4 the bracket missed a* by
+#: 0.04 %. A kick of 0.02 (|w| ~ 1.5e-3, over 20 times the 0.1 % sensor noise) kept every
+#: bracket on a* (healthy and damaged, tolerances 1e-3 and 2.5e-4; within 2.2e-5).
+PITCHFORK_KICK_FORCE = 0.02
 #: Parameters that map one-to-one onto SweepConfig fields (same names).
 SWEEP_FIELDS = (
     ("b_values", [-4.0, -2.0, 0.0, 2.0, 4.0], "b gains to visit, strictly increasing at "
@@ -141,6 +147,13 @@ PARAMETERS = tuple(ParameterSpec(name, default, description)
     ParameterSpec("kinds", [KIND_HOPF], "boundary each b_values entry looks for: hopf or "
                   "pitchfork; one for all entries, or one per entry",
                   constraints="each one of: hopf, pitchfork"),
+    ParameterSpec("tolerances", [0.0], "sweep tolerance of each b_values entry (a planner's "
+                  "precision); [0.0]: the tolerance parameter for all",
+                  constraints="one per b_values entry, or one for all"),
+    ParameterSpec("expected_a", [0.0], "expected a* of each b_values entry (a planner's "
+                  "healthy prediction): its approach starts at 0.6 a* in steps of 0.05 a*; "
+                  "[0.0]: the kind's a_start and a_step",
+                  constraints="one per b_values entry, or [0.0]"),
     ParameterSpec("pitchfork_a_start", PITCHFORK_A_START, "pitchfork entries: first a, on "
                   "the stable side (nondimensional force per unit w)"),
     ParameterSpec("pitchfork_a_step", PITCHFORK_A_STEP, "pitchfork entries: step of a towards "
@@ -164,10 +177,11 @@ def sweep_config(values: dict, period: float = DEFAULT_PERIOD, **changes) -> Swe
     return sampled_sweep_config(period, values["kick_duration"], **{**fields, **changes})
 
 
-def configured_legs(b_values, stations, kinds) -> tuple:
+def configured_legs(b_values, stations, kinds, tolerances=(), expected_a=()) -> tuple:
     """The plan's legs; ``stations`` ``[0.0]`` (or empty): every ``b`` wherever the plant is."""
     stations = list(stations)
-    return plan_legs(b_values, [] if stations in ([], [SAMPLE_STATION]) else stations, kinds)
+    return plan_legs(b_values, [] if stations in ([], [SAMPLE_STATION]) else stations, kinds,
+                     tolerances, [] if list(expected_a) == [0.0] else expected_a)
 
 
 def leg_config(values: dict, leg, period: float = DEFAULT_PERIOD, **changes) -> SweepConfig:
@@ -178,11 +192,19 @@ def leg_config(values: dict, leg, period: float = DEFAULT_PERIOD, **changes) -> 
                    "a_step": values["pitchfork_a_step"],
                    "ramp_step": math.copysign(values["ramp_step"], values["pitchfork_a_step"]),
                    "kick_force": values["pitchfork_kick_force"], "beta": 0.0, "gamma": 0.0}
+    if leg.expected_a is not None:
+        a_start, a_step = expected_approach(leg.expected_a)
+        changes = {**changes, "a_start": a_start, "a_step": a_step,
+                   "ramp_step": math.copysign(values["ramp_step"], a_step),
+                   "max_probes": max(values["max_probes"], EXPECTED_MAX_PROBES)}
+    if leg.tolerance is not None:
+        changes = {**changes, "tolerance": leg.tolerance}
     return sweep_config(values, period, **changes, b_values=leg.b_values)
 
 
 def _config(values: dict) -> dict:
-    legs = configured_legs(values["b_values"], values["stations"], values["kinds"])
+    legs = configured_legs(values["b_values"], values["stations"], values["kinds"],
+                           values["tolerances"], values["expected_a"])
     for leg in legs:  # every leg's sweep is valid
         leg_config(values, leg)
     require_int("gains_lead", values["gains_lead"], minimum=0)

@@ -163,16 +163,21 @@ class Plan:
         return float(self.bounds.max())
 
     def parameters(self) -> dict:
-        """The ROS parameter file's content (plant: stations; scheduler: the plan)."""
-        pts = self.points
+        """The ROS parameter file's content: the plant's stations (the loop starts at the
+        first), and the scheduler's plan, one entry per point in the order the scheduler
+        runs them (by station, then ``b``), each with its tolerance and healthy ``a*``."""
+        pts = sorted(self.points, key=lambda p: (p.station, p.b))
+        first = pts[0].station
         return {
-            "plant": {"ros__parameters": {"stations": list(self.stations)}},
+            "plant": {"ros__parameters": {"stations": list(self.stations),
+                                          "sensor_location": first,
+                                          "actuator_location": first}},
             "scheduler": {"ros__parameters": {
-                "plan_stations": [p.station for p in pts],
-                "plan_b": [p.b for p in pts],
-                "plan_kinds": [p.kind for p in pts],
-                "plan_tolerances": [p.tolerance for p in pts],
-                "plan_a_expected": [p.a for p in pts],
+                "stations": [p.station for p in pts],
+                "b_values": [p.b for p in pts],
+                "kinds": [p.kind for p in pts],
+                "tolerances": [p.tolerance for p in pts],
+                "expected_a": [p.a for p in pts],
             }},
         }
 

@@ -47,6 +47,15 @@ KIND_HOPF = "hopf"
 SWEEPS = {KIND_HOPF: SweepScheduler, KIND_PITCHFORK: PitchforkSweep}
 #: Phases of a plan: a sweep's (:data:`.config.PHASES`) plus the move between legs.
 MOVING = "moving"
+#: An entry with an expected ``a*`` (the planner's healthy prediction) starts its approach
+#: this fraction of ``a*`` from zero: 30 % loss on the station's node moves a pitchfork by
+#: about -27 % (10 % by -9.1 %, issue 15), so the start stays on the stable side.
+EXPECTED_START_FRACTION = 0.6
+#: ... and steps by this fraction of ``a*``: 8 probes from the start to the healthy ``a*``.
+EXPECTED_STEP_FRACTION = 0.05
+#: Probes allowed to such an entry: the approach (at most 8 to the healthy a*, 16 to
+#: 1.4 a*) and the bisection of one step (log2(0.05 / 2.5e-4) ~ 8 halvings).
+EXPECTED_MAX_PROBES = 32
 
 
 @dataclass(frozen=True)
@@ -57,9 +66,20 @@ class Leg:
     station: float
     b_values: tuple[float, ...]
     kind: str = KIND_HOPF
+    #: The sweep's relative tolerance for this leg (None: the configured one).
+    tolerance: float | None = None
+    #: Expected ``a*`` of the leg's single entry (None: the kind's configured approach).
+    expected_a: float | None = None
 
     def __post_init__(self):
         require_choice("kind", self.kind, tuple(SWEEPS))
+        if self.tolerance is not None:
+            require_range("tolerance", self.tolerance, 0.0, 0.5, low_open=True)
+        if self.expected_a is not None:
+            require_real("expected_a", self.expected_a)
+            if self.expected_a == 0.0 or len(self.b_values) != 1:
+                raise ParameterError(f"expected_a must be non-zero and name one entry, got "
+                                     f"{self.expected_a!r} for b = {list(self.b_values)}")
         name = "b_values"
         if self.station != SAMPLE_STATION:
             require_range("station", self.station, 0.0, 1.0, low_open=True, high_open=True)
@@ -68,7 +88,7 @@ class Leg:
         object.__setattr__(self, "b_values", values)
 
 
-def plan_legs(b_values, stations=(), kinds=()) -> tuple[Leg, ...]:
+def plan_legs(b_values, stations=(), kinds=(), tolerances=(), expected_a=()) -> tuple[Leg, ...]:
     """The legs of the plan whose entry ``i`` is ``(stations[i], b_values[i], kinds[i])``.
 
     Parameters
@@ -81,6 +101,14 @@ def plan_legs(b_values, stations=(), kinds=()) -> tuple[Leg, ...]:
     kinds : sequence of str
         The kind of every entry (``'hopf'`` or ``'pitchfork'``), as many as
         ``b_values``, or one for all; empty: every entry Hopf.
+    tolerances : sequence of float
+        The sweep tolerance of every entry (or one for all); empty or 0: the
+        configured one. Entries of one leg share it.
+    expected_a : sequence of float
+        The expected ``a*`` of every entry (the planner's healthy prediction); empty
+        or 0: none. An entry with one is a leg of its own, approached from
+        :data:`EXPECTED_START_FRACTION` of it in steps of :data:`EXPECTED_STEP_FRACTION`
+        (:func:`expected_approach`).
 
     Raises
     ------
@@ -102,15 +130,36 @@ def plan_legs(b_values, stations=(), kinds=()) -> tuple[Leg, ...]:
         raise ParameterError(
             f"kinds must give one kind per b value (or one for all), got {len(kinds)} "
             f"kinds for {len(b_values)} b values")
-    legs: list[tuple[float, str, list[float]]] = []
+    tolerances = _per_entry("tolerances", tolerances, len(b_values))
+    expected_a = _per_entry("expected_a", expected_a, len(b_values))
+    legs: list[tuple[float, str, float | None, float | None, list[float]]] = []
     for i, (station, b, kind) in enumerate(zip(stations, b_values, kinds, strict=True)):
         station = require_real(f"stations[{i}]", station)
         kind = require_choice(f"kinds[{i}]", kind, tuple(SWEEPS))
-        if legs and same_station(legs[-1][0], station) and legs[-1][1] == kind:
-            legs[-1][2].append(b)
+        key = (kind, tolerances[i], expected_a[i])
+        if (legs and same_station(legs[-1][0], station) and legs[-1][1:4] == key
+                and expected_a[i] is None):
+            legs[-1][4].append(b)
         else:
-            legs.append((station, kind, [b]))
-    return tuple(Leg(station, tuple(values), kind) for station, kind, values in legs)
+            legs.append((station, *key, [b]))
+    return tuple(Leg(station, tuple(values), kind, tolerance, expected)
+                 for station, kind, tolerance, expected, values in legs)
+
+
+def _per_entry(name: str, values, count: int) -> list[float | None]:
+    """One optional value per entry (0 or none given: None) from ``values``."""
+    values = [require_real(f"{name}[{i}]", v) for i, v in enumerate(values)]
+    if len(values) == 1:
+        values = values * count
+    if values and len(values) != count:
+        raise ParameterError(f"{name} must give one value per b value (or one for all, or "
+                             f"none), got {len(values)} for {count} b values")
+    return [v or None for v in values] or [None] * count
+
+
+def expected_approach(expected_a: float) -> tuple[float, float]:
+    """``(a_start, a_step)`` of a sweep towards an expected ``a*`` (its sign the direction)."""
+    return EXPECTED_START_FRACTION * expected_a, EXPECTED_STEP_FRACTION * expected_a
 
 
 @dataclass(frozen=True)
