@@ -14,6 +14,11 @@ Three estimators, all returning typed records:
 
 Points come in as :class:`BoundaryObservation` (:mod:`.observations`); every
 panel estimator returns a :class:`DamageEstimateResult` (:mod:`.results`).
+
+Beyond the paper (issue 15): :mod:`.damage_map` fuses the Hopf and pitchfork
+points of several stations (:mod:`.station_predictions`) into a map of one or
+more damages; :mod:`.planner` chooses the stations, ``b`` values and
+precisions of an interrogation.
 """
 from .model_hopf import FLUTTER_FIRST_MAX_PERIOD, UnsupportedLoopError
 from .model_less import calibrate_shift_per_level, compare_boundaries
