@@ -1,0 +1,486 @@
+"""The damage map of the whole panel and the fit of several simultaneous damages.
+
+Fuses the boundary points of every station and kind (:mod:`.station_predictions`)
+into one estimate over the candidate nodes:
+
+1. **Linear model** (the paper's Eq. (8)): the shift of every point is a
+   linear combination of one-section sensitivities,
+   ``a_i - a0_i = sum_j s_ij l_j`` with ``s_ij = d a*_i / d level_j`` at the
+   healthy panel, levels ``l_j >= 0``.
+2. **Sparse non-negative fit with model selection**: for ``K = 1, 2, ...``
+   damages the best supports by NNLS on the weighted sensitivities
+   (exhaustive over all ``C(n, K)`` supports up to :data:`EXHAUSTIVE_SUPPORTS`,
+   else forward from the best ``K - 1`` supports), each refined on the
+   NONLINEAR model (the boundary recomputed for the fitted damage):
+   Gauss-Newton on the levels with the exact gradients, and moves of each
+   damage to the best location of its profile. Selection is a chi-square
+   test, sequential from ``K = 0``: stop at the first ``K`` whose fit is not
+   rejected (``chi2_K <= chi2_(n - 2K)`` quantile ``1 - alpha``); go on to
+   ``K + 1`` only while it improves the fit significantly (``chi2_K -
+   chi2_(K+1)`` above the ``chi2_2`` quantile) with every level above
+   ``detection_z`` standard deviations. Why a chi-square test and not AIC/BIC:
+   the points' sigmas are known (the sweep's brackets), so the healthy fit's
+   chi-square is an absolute test whose ``alpha`` IS the false-alarm rate on
+   a healthy panel, whatever the search over locations; AIC (penalty 2 per
+   parameter) would add a damage to a healthy panel ~14 % of the time and
+   BIC's penalty depends on the number of points, not on the noise.
+3. **Uncertainties**: each damage's level std from the Fisher information
+   ``J^T W J`` of the nonlinear model at the fit (joint over the damages);
+   its *consistent locations* are the candidates where the damage, moved
+   there with every level refitted, is not rejected against the best fit at
+   95 % (``delta chi2 <= chi2_1`` quantile, times the reduced chi-square when
+   that exceeds 1); location std the likelihood-weighted spread over them.
+4. **Map**: at every candidate a level and its std: a found damage's level
+   and joint std; elsewhere the level of one more damage there fitted to the
+   final residual, with the Cramer-Rao std ``1 / sqrt(F_jj)`` of the Fisher
+   matrix ``F = S^T W S`` at the fitted state. Rule: a candidate is
+   *identifiable* when that std is at most :data:`IDENTIFIABLE_LEVEL_STD`.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy import optimize, stats
+
+from .identification import DETECTION_Z, MODEL_ERROR, SET_CONFIDENCE, TIE_CHI2, _ranges
+from .station_predictions import (
+    LEVEL_MAX,
+    PanelBoundaryModel,
+    StationObservation,
+    station_observations,
+)
+from .validation import (
+    ConvergenceError,
+    ParameterError,
+    require_int,
+    require_positive,
+    require_range,
+)
+
+#: A candidate is identifiable when the Cramer-Rao std of a damage level there is at
+#: most this: a 95 % interval of +-0.02, the level tolerance issue 15 asks for.
+IDENTIFIABLE_LEVEL_STD = 0.01
+#: False-alarm rate of the selection's chi-square tests (the campaign allows 5 %).
+SELECTION_ALPHA = 0.01
+#: Most simultaneous damages tried (the paper's multiple case has 2).
+MAX_DAMAGES = 3
+#: Supports searched exhaustively up to this count (C(7, 3) = 35 at m = 8; C(79, 2) =
+#: 3081 at m = 80); beyond it forward selection from the best smaller supports.
+EXHAUSTIVE_SUPPORTS = 5000
+#: Linear supports refined on the nonlinear model per K (and per forward step).
+REFINED_SUPPORTS = 2
+#: Gauss-Newton iterations on the levels (quadratic convergence: 2-3 from the linear fit).
+GAUSS_NEWTON_MAXITER = 8
+#: Gauss-Newton stops when no level moves by more than this (far below any std).
+LEVEL_STEP_TOLERANCE = 1e-7
+#: Profile candidates within this many consistent-set thresholds (on the linearized
+#: profile) are refitted on the nonlinear model.
+PROFILE_WINDOW = 4.0
+#: At most this many nonlinear refits per damage and profile.
+PROFILE_REFITS = 6
+#: Passes of location moves (each damage to its profile's best location).
+LOCATION_PASSES = 3
+
+
+@dataclass(frozen=True)
+class FoundDamage:
+    """One damage of the selected model.
+
+    Attributes
+    ----------
+    location, location_std : float
+        Candidate node ``x`` and the likelihood-weighted spread over the profile
+        (at least the candidate spacing / sqrt(12)).
+    level, level_std : float
+        Stiffness loss ``1 - S_r`` there and its std (Fisher information of
+        the nonlinear model, joint over all found damages).
+    consistent_locations : tuple of float
+        Candidates where this damage is not rejected at 95 % against the best fit.
+    """
+
+    location: float
+    location_std: float
+    level: float
+    level_std: float
+    consistent_locations: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class DamageMapResult:
+    """The damage map and the selected multiple-damage model.
+
+    Attributes
+    ----------
+    locations : tuple of float
+        Candidate nodes.
+    levels, level_std : tuple of float
+        Map: level and std at every candidate (see the module notes).
+    identifiable : tuple of bool
+        ``level_std <= identifiable_level_std`` (the Cramer-Rao rule).
+    identifiable_level_std : float
+        The threshold used.
+    damages : tuple of FoundDamage
+        The selected damages, by location (empty: no damage).
+    damage_detected : bool
+    stations : tuple of float
+        Stations that contributed points.
+    points_used : int
+    chi2 : float
+        Weighted misfit of the selected nonlinear fit.
+    dof : int
+        ``points_used - 2 * len(damages)`` (at least 1).
+    fit_probability : float
+        Chi-square tail probability of ``chi2`` (small: the model misfits).
+    selection : tuple of (int, float)
+        ``(K, chi2)`` of the best refined fit for every ``K`` tried.
+    low_confidence : bool
+        The selected fit is rejected (misfit), a fit failed, or a found
+        damage sits where the map is not identifiable.
+    residual : float
+        rms misfit in units of ``a``.
+    summary : str
+        One human sentence.
+    """
+
+    locations: tuple[float, ...]
+    levels: tuple[float, ...]
+    level_std: tuple[float, ...]
+    identifiable: tuple[bool, ...]
+    identifiable_level_std: float
+    damages: tuple[FoundDamage, ...]
+    damage_detected: bool
+    stations: tuple[float, ...]
+    points_used: int
+    chi2: float
+    dof: int
+    fit_probability: float
+    selection: tuple[tuple[int, float], ...]
+    low_confidence: bool
+    residual: float
+    summary: str
+
+
+@dataclass(frozen=True)
+class _Fit:
+    support: tuple[int, ...]      # candidate indices, sorted
+    levels: np.ndarray            # (n_candidates,), zero off the support
+    chi2: float
+    predicted: np.ndarray         # model a* at every point
+    gradient: np.ndarray          # (n_points, n_candidates) d a* / d level at the fit
+
+
+class DamageMapper:
+    """Multiple-damage fit and damage map from station observations.
+
+    Parameters
+    ----------
+    model : PanelBoundaryModel
+        Predictions ``model.predict(station, kind, b, levels) -> (a, gradient)``
+        over ``model.locations`` (anything with that method and attribute).
+    max_damages : int
+        Largest number of simultaneous damages tried (:data:`MAX_DAMAGES`).
+    alpha : float
+        False-alarm rate of the selection tests (:data:`SELECTION_ALPHA`).
+    detection_z : float
+        Every selected damage's level must exceed this many stds.
+    identifiable_level_std : float
+        The map's identifiability threshold (:data:`IDENTIFIABLE_LEVEL_STD`).
+    model_error : float
+        Relative model error added in quadrature to every point's sigma
+        (:data:`.identification.MODEL_ERROR`).
+    """
+
+    def __init__(self, model: PanelBoundaryModel, *, max_damages: int = MAX_DAMAGES,
+                 alpha: float = SELECTION_ALPHA, detection_z: float = DETECTION_Z,
+                 identifiable_level_std: float = IDENTIFIABLE_LEVEL_STD,
+                 model_error: float = MODEL_ERROR):
+        if not (hasattr(model, "predict") and hasattr(model, "locations")):
+            raise ParameterError(f"model must have predict() and locations, got {model!r}")
+        self.model = model
+        self.locations = tuple(model.locations)
+        self.max_damages = require_int("max_damages", max_damages, minimum=0)
+        self.alpha = require_range("alpha", alpha, 0.0, 0.5, low_open=True)
+        self.detection_z = require_positive("detection_z", detection_z)
+        self.identifiable_level_std = require_positive("identifiable_level_std",
+                                                       identifiable_level_std)
+        self.model_error = require_positive("model_error", model_error, allow_zero=True)
+        spacing = np.diff(self.locations)
+        self._spacing = float(spacing.min()) if len(spacing) else 1.0
+
+    # -- model evaluation -------------------------------------------------------------
+
+    def _evaluate(self, levels: np.ndarray, support: tuple[int, ...]) -> _Fit:
+        pairs = [self.model.predict(o.station, o.kind, o.b, levels) for o in self._obs]
+        predicted = np.array([p[0] for p in pairs])
+        gradient = np.array([p[1] for p in pairs])
+        resid = (self._a - predicted) * self._w
+        return _Fit(support, levels, float(resid @ resid), predicted, gradient)
+
+    def _refine(self, support: tuple[int, ...], start: np.ndarray) -> _Fit:
+        """Gauss-Newton on the levels of ``support`` (bounded to [0, LEVEL_MAX])."""
+        levels = np.zeros(len(self.locations))
+        levels[list(support)] = np.clip(start, 0.0, LEVEL_MAX)
+        fit = self._evaluate(levels, support)
+        for _ in range(GAUSS_NEWTON_MAXITER):
+            jac = fit.gradient[:, support] * self._w[:, None]
+            step = np.linalg.lstsq(jac, (self._a - fit.predicted) * self._w, rcond=None)[0]
+            new = levels.copy()
+            new[list(support)] = np.clip(levels[list(support)] + step, 0.0, LEVEL_MAX)
+            if np.max(np.abs(new - levels)) <= LEVEL_STEP_TOLERANCE:
+                break
+            levels = new
+            fit = self._evaluate(levels, support)
+        return fit
+
+    def _linear_fits(self, supports) -> list[tuple[float, tuple[int, ...], np.ndarray]]:
+        """NNLS on the healthy sensitivities for each support: ``(chi2, support, levels)``.
+
+        A support whose NNLS sets a level to 0 is a smaller model and is dropped.
+        """
+        out = []
+        for support in supports:
+            levels, norm = optimize.nnls(self._sw[:, support], self._rw)
+            if np.all(levels > 0):
+                out.append((float(norm) ** 2, support, levels))
+        out.sort(key=lambda item: (item[0], item[1]))
+        return out
+
+    def _supports(self, count: int, previous: list[_Fit]):
+        n = len(self.locations)
+        if math.comb(n, count) <= EXHAUSTIVE_SUPPORTS:
+            return list(itertools.combinations(range(n), count))
+        grown = {tuple(sorted(f.support + (j,))) for f in previous for j in range(n)
+                 if j not in f.support}
+        return sorted(grown)
+
+    def _best_of(self, count: int, previous: list[_Fit]) -> list[_Fit]:
+        """Refined fits of ``count`` damages, best first (failed solves are skipped)."""
+        linear = self._linear_fits(self._supports(count, previous))
+        if not linear:
+            return []
+        # the REFINED_SUPPORTS best, and those tied with the last of them (no exact-tie cut)
+        cut = linear[min(REFINED_SUPPORTS, len(linear)) - 1][0] + TIE_CHI2
+        chosen = [item for i, item in enumerate(linear[: 2 * REFINED_SUPPORTS])
+                  if i < REFINED_SUPPORTS or item[0] <= cut]
+        fits = []
+        for _, support, levels in chosen:
+            try:
+                fit = self._refine(support, levels)
+            except ConvergenceError as error:
+                self._failures.append(str(error))
+                continue
+            if np.all(fit.levels[list(fit.support)] > 0):
+                fits.append(fit)
+        fits.sort(key=lambda f: (f.chi2, f.support))
+        return fits
+
+    # -- profiles and location moves -----------------------------------------------------
+
+    def _profile(self, fit: _Fit, k: int) -> np.ndarray:
+        """chi2 with damage ``k`` of ``fit`` moved to every candidate (levels refitted).
+
+        Linearized on the healthy sensitivities with the fit's nonlinear
+        correction held, then the candidates within :data:`PROFILE_WINDOW`
+        thresholds refitted on the nonlinear model. Occupied candidates: inf.
+        """
+        others = [j for i, j in enumerate(fit.support) if i != k]
+        correction = fit.predicted - self._a0 - self._s @ fit.levels
+        target = (self._a - self._a0 - correction) * self._w
+        profile = np.full(len(self.locations), np.inf)
+        for j in range(len(self.locations)):
+            if j in others:
+                continue
+            columns = others + [j]
+            _, norm = optimize.nnls(self._sw[:, columns], target)
+            profile[j] = float(norm) ** 2
+        profile[fit.support[k]] = fit.chi2
+        threshold = self._threshold(fit)
+        window = [j for j in np.argsort(profile, kind="stable")
+                  if profile[j] - fit.chi2 <= PROFILE_WINDOW * threshold and j != fit.support[k]]
+        for j in window[:PROFILE_REFITS]:
+            support = tuple(sorted(others + [int(j)]))
+            start = fit.levels.copy()
+            start[int(j)] = fit.levels[fit.support[k]]
+            try:
+                profile[j] = self._refine(support, start[list(support)]).chi2
+            except ConvergenceError as error:
+                self._failures.append(str(error))
+        return profile
+
+    def _moved(self, fit: _Fit) -> _Fit:
+        """Move each damage to its profile's best location while that lowers chi2."""
+        for _ in range(LOCATION_PASSES):
+            moved = False
+            for k in range(len(fit.support)):
+                profile = self._profile(fit, k)
+                j = int(np.argmin(profile))
+                if profile[j] < fit.chi2 - TIE_CHI2:
+                    support = tuple(sorted(set(fit.support) - {fit.support[k]} | {j}))
+                    start = fit.levels.copy()
+                    start[j] = fit.levels[fit.support[k]]
+                    candidate = self._refine(support, start[list(support)])
+                    if candidate.chi2 < fit.chi2 - TIE_CHI2:
+                        fit, moved = candidate, True
+                        break
+            if not moved:
+                return fit
+        return fit
+
+    def _threshold(self, fit: _Fit) -> float:
+        dof = max(1, len(self._obs) - 2 * len(fit.support))
+        reduced = fit.chi2 / dof
+        return float(stats.chi2.ppf(SET_CONFIDENCE, 1)) * max(1.0, reduced)
+
+    # -- the estimate ------------------------------------------------------------------
+
+    def fit(self, points) -> DamageMapResult:
+        """Select and fit the damages behind ``points`` and build the map.
+
+        Parameters
+        ----------
+        points : sequence
+            Measured boundary points (see :func:`.station_predictions.station_observations`).
+
+        Returns
+        -------
+        DamageMapResult
+
+        Raises
+        ------
+        ConvergenceError
+            When the healthy boundary of some point cannot be solved.
+        """
+        self._obs = station_observations(points)
+        self._failures: list[str] = []
+        healthy_levels = np.zeros(len(self.locations))
+        self._a = np.array([o.a for o in self._obs])
+        pairs = [self.model.predict(o.station, o.kind, o.b, healthy_levels) for o in self._obs]
+        self._a0 = np.array([p[0] for p in pairs])
+        self._s = np.array([p[1] for p in pairs])
+        sigma = np.hypot([o.sigma for o in self._obs], self.model_error * np.abs(self._a0))
+        self._w = 1.0 / sigma
+        self._sw = self._s * self._w[:, None]
+        self._rw = (self._a - self._a0) * self._w
+        n = len(self._obs)
+        best = _Fit((), healthy_levels, float(self._rw @ self._rw), self._a0, self._s)
+        selection = [(0, best.chi2)]
+        previous = [best]
+        for count in range(1, self.max_damages + 1):
+            if best.chi2 <= stats.chi2.ppf(1 - self.alpha, max(1, n - 2 * len(best.support))):
+                break
+            if n - 2 * count < 1:
+                break
+            fits = self._best_of(count, previous)
+            if not fits:
+                break
+            selection.append((count, fits[0].chi2))
+            gain = best.chi2 - fits[0].chi2
+            if gain <= stats.chi2.ppf(1 - self.alpha, 2) or not self._significant(fits[0]):
+                break
+            best, previous = fits[0], fits
+        if best.support:
+            try:
+                best = self._moved(best)
+            except ConvergenceError as error:
+                self._failures.append(str(error))
+        return self._result(best, selection)
+
+    def _covariance(self, fit: _Fit) -> np.ndarray:
+        jac = fit.gradient[:, fit.support] * self._w[:, None]
+        return np.linalg.pinv(jac.T @ jac)
+
+    def _significant(self, fit: _Fit) -> bool:
+        std = np.sqrt(np.diag(self._covariance(fit)))
+        return bool(np.all(fit.levels[list(fit.support)] > self.detection_z * std))
+
+    def _result(self, fit: _Fit, selection) -> DamageMapResult:
+        n = len(self._obs)
+        x = np.array(self.locations)
+        resid = (self._a - fit.predicted)
+        weighted = resid * self._w
+        sens = fit.gradient * self._w[:, None]
+        info = np.einsum("ij,ij->j", sens, sens)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            level_std = np.where(info > 0, 1.0 / np.sqrt(info), np.inf)
+            extra = np.where(info > 0, (weighted @ sens) / info, 0.0)
+        levels = np.clip(extra, 0.0, LEVEL_MAX)
+        identifiable = level_std <= self.identifiable_level_std
+        damages = []
+        if fit.support:
+            joint_std = np.sqrt(np.diag(self._covariance(fit)))
+            threshold = self._threshold(fit)
+            reduced = max(1.0, fit.chi2 / max(1, n - 2 * len(fit.support)))
+            for k, j in enumerate(fit.support):
+                profile = self._profile(fit, k)
+                delta = profile - fit.chi2
+                consistent = x[delta <= threshold]
+                likelihood = np.exp(-0.5 * np.minimum(delta, 1e3) / reduced)
+                likelihood[~np.isfinite(delta)] = 0.0
+                spread = math.sqrt(float(likelihood @ (x - x[j]) ** 2 / likelihood.sum()))
+                damages.append(FoundDamage(
+                    location=float(x[j]), location_std=max(spread, self._spacing / math.sqrt(12)),
+                    level=float(fit.levels[j]), level_std=float(joint_std[k]),
+                    consistent_locations=tuple(float(v) for v in consistent)))
+                levels[j], level_std[j] = fit.levels[j], joint_std[k]
+        dof = max(1, n - 2 * len(fit.support))
+        probability = float(stats.chi2.sf(fit.chi2, dof))
+        misfit = probability < self.alpha
+        blind = any(not identifiable[self.locations.index(d.location)] for d in damages)
+        low_confidence = bool(misfit or self._failures or blind)
+        stations = tuple(sorted({o.station for o in self._obs}))
+        return DamageMapResult(
+            locations=self.locations, levels=tuple(float(v) for v in levels),
+            level_std=tuple(float(v) for v in level_std),
+            identifiable=tuple(bool(v) for v in identifiable),
+            identifiable_level_std=self.identifiable_level_std, damages=tuple(damages),
+            damage_detected=bool(damages), stations=stations, points_used=n,
+            chi2=fit.chi2, dof=dof, fit_probability=probability,
+            selection=tuple((int(k), float(c)) for k, c in selection),
+            low_confidence=low_confidence, residual=float(np.sqrt(np.mean(resid ** 2))),
+            summary=self._summary(damages, identifiable, misfit, stations))
+
+    def _summary(self, damages, identifiable, misfit, stations) -> str:
+        seen = [x for x, ok in zip(self.locations, identifiable, strict=True) if ok]
+        unseen = [x for x, ok in zip(self.locations, identifiable, strict=True) if not ok]
+        where = (f"stations x = {', '.join(f'{s:g}' for s in stations)}; identifiable at "
+                 f"x in [{_ranges(seen, self._spacing)}]")
+        if unseen:
+            where += f", not at x in [{_ranges(unseen, self._spacing)}]"
+        notes = "; the fit is rejected by the chi-square test (low confidence)" if misfit else ""
+        if self._failures:
+            notes += f"; {len(self._failures)} model boundary solves failed"
+        if not damages:
+            return f"no damage detected ({where}){notes}"
+        found = "; ".join(
+            f"level {d.level:.3f} +- {d.level_std:.3f} at x = {d.location:.3f} +- "
+            f"{d.location_std:.3f} (consistent x in "
+            f"[{_ranges(d.consistent_locations, self._spacing)}])" for d in damages)
+        return f"{len(damages)} damage(s) detected: {found} ({where}){notes}"
+
+
+def map_damage(points, model: PanelBoundaryModel, **options) -> DamageMapResult:
+    """One-shot :class:`DamageMapper` fit (``options`` go to its constructor)."""
+    return DamageMapper(model, **options).fit(points)
+
+
+def synthetic_points(model: PanelBoundaryModel, design: Sequence[tuple[float, str, float]],
+                     damages: dict[float, float] | None = None, *, relative_sigma: float,
+                     rng: np.random.Generator | None = None):
+    """Observations of the model boundary for ``damages`` at ``design`` ``(station, kind, b)``.
+
+    Each point has ``sigma = relative_sigma * |a|`` and, with ``rng``, Gaussian
+    noise of that sigma (what a sweep delivers: 0.02-0.05 % of ``|a|``).
+    """
+    relative_sigma = require_positive("relative_sigma", relative_sigma)
+    levels = model.levels_vector(damages)
+    out = []
+    for station, kind, b in design:
+        a = model.predict(station, kind, b, levels)[0]
+        sigma = relative_sigma * abs(a)
+        noisy = a + (rng.standard_normal() * sigma if rng is not None else 0.0)
+        out.append(StationObservation(station=station, kind=kind, a=noisy, b=b, sigma=sigma))
+    return tuple(out)

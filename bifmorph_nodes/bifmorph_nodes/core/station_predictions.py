@@ -1,0 +1,314 @@
+"""Boundary points of several stations and their model predictions for multi-damage fits.
+
+A *station* is a collocated sensor/actuator at ``x`` (``x_s = x_a``); each
+measured boundary point belongs to one station and is of one *kind*:
+``'hopf'`` (flutter, ``a < 0`` on the panel) or ``'pitchfork'`` (divergence, a
+real eigenvalue through 0). The damage fits of :mod:`.damage_map` see the
+panel only through :meth:`PanelBoundaryModel.predict`: for one observation
+``(station, kind, b)`` and a damage state (a level at every candidate node)
+it gives the boundary ``a*`` and its gradient ``d a* / d level_j`` at every
+candidate. That is the one place to swap in other boundary solvers or
+sensitivities (e.g. the stations module's).
+
+Damage model: candidate ``j`` is an interior node ``x_j``; a level ``l_j``
+is the paper's one-section stiffness loss centred there (:func:`.panel.section_damage`),
+on top of the baseline's own ratio: ``S_r,j = S_r0,j (1 - l_j)``.
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+import numpy as np
+import scipy.linalg as sl
+
+from .boundary import first_instability
+from .identification import as_observations
+from .panel import PanelModel, PanelParameters, section_damage
+from .stability import CONTINUOUS, critical_eigenvalue, require_loop, stiffness_row_sensitivities
+from .validation import (
+    ConvergenceError,
+    ParameterError,
+    require_choice,
+    require_positive,
+    require_range,
+    require_real,
+    require_sorted_finite,
+)
+
+#: Boundary kinds a station observation can have.
+OBSERVATION_KINDS = ("hopf", "pitchfork")
+#: Station of a point that names none: the paper's x_s = x_a = 1/2 (bags from before stations).
+DEFAULT_STATION = 0.5
+#: Kind of a point that names none: every point before stations was a Hopf point.
+DEFAULT_KIND = "hopf"
+#: The panel's Hopf (flutter) points lie at a < 0 (paper: a = -468.7 at b = 0).
+HOPF_DIRECTION = -1
+#: Half width of the first bracket around the linear prediction of a damaged Hopf point
+#: (from the nearest solved damage state), relative to |a|, at least; and as a fraction of
+#: the predicted change (the prediction errs by O(change^2): 1.4 % for 20 % at x = 1/2 plus
+#: 10 % at x = 1/4 from the healthy point, at m = 8).
+BRACKET_HALF_WIDTH = 1e-4
+BRACKET_CHANGE_FRACTION = 0.5
+#: Times the bracket is widened (x 4 each) before the solve scans from a = 0.
+BRACKET_WIDENINGS = 3
+#: Damaged plants kept (each holds its cached loop matrices).
+PLANT_CACHE_SIZE = 64
+#: Levels are rounded to this before they key the caches (far below any level's std).
+LEVEL_KEY_DECIMALS = 12
+#: Largest level the model takes (as the single-damage identifier).
+LEVEL_MAX = 0.95
+
+
+@dataclass(frozen=True)
+class StationObservation:
+    """One measured boundary point of one station.
+
+    Parameters
+    ----------
+    station : float
+        Position ``x`` of the collocated sensor/actuator, in (0, 1).
+    kind : {'hopf', 'pitchfork'}
+    a, b : float
+        Gains at the measured point.
+    sigma : float
+        Standard deviation of ``a`` (> 0).
+    confirmed : bool
+        False when the sweep's confirmation disagreed with the bracket.
+    """
+
+    station: float
+    kind: str
+    a: float
+    b: float
+    sigma: float
+    confirmed: bool = True
+
+    def __post_init__(self):
+        require_range("station", self.station, 0.0, 1.0, low_open=True, high_open=True)
+        require_choice("kind", self.kind, OBSERVATION_KINDS)
+        object.__setattr__(self, "a", require_real("a", self.a))
+        object.__setattr__(self, "b", require_real("b", self.b))
+        object.__setattr__(self, "sigma", require_positive("sigma", self.sigma))
+        object.__setattr__(self, "confirmed", bool(self.confirmed))
+
+
+def station_observations(points, name: str = "points") -> tuple[StationObservation, ...]:
+    """Measured points as :class:`StationObservation` records.
+
+    Accepts :class:`StationObservation` objects, or anything
+    :func:`.identification.as_observations` accepts (its rule turns the
+    bracket into ``sigma``), read with optional ``station`` (default
+    :data:`DEFAULT_STATION`) and ``kind`` (default :data:`DEFAULT_KIND`)
+    attributes: old points and messages mean a Hopf point at x = 1/2.
+    """
+    try:
+        items = list(points)
+    except TypeError:
+        raise ParameterError(f"{name} must be a sequence of boundary points, got {points!r}") \
+            from None
+    if not items:
+        raise ParameterError(f"{name} must not be empty")
+    out = []
+    for i, p in enumerate(items):
+        if isinstance(p, StationObservation):
+            out.append(p)
+            continue
+        base = as_observations([p], f"{name}[{i}]")[0]
+        try:
+            out.append(StationObservation(
+                station=getattr(p, "station", DEFAULT_STATION),
+                kind=getattr(p, "kind", DEFAULT_KIND), a=base.a, b=base.b, sigma=base.sigma,
+                confirmed=base.confirmed))
+        except ParameterError as exc:
+            raise ParameterError(f"{name}[{i}]: {exc}") from None
+    return tuple(out)
+
+
+class PanelBoundaryModel:
+    """Boundary ``a*`` and ``d a* / d level`` of the panel for any station, kind and damage.
+
+    Every answer is cached per ``(station, kind, b, levels)``; damaged plants
+    (with their loop matrices) per ``(station, levels)``.
+
+    Parameters
+    ----------
+    baseline_params : PanelParameters
+        The healthy panel; its sensor/actuator locations are replaced by each station.
+    loop : ContinuousLoop or SampledLoop
+        The loop the points were measured with (the pitchfork does not depend on
+        it: the hold and the latency keep the static gain).
+    candidate_locations : sequence of float, optional
+        Interior nodes ``k/m`` (default: every interior node).
+
+    Notes
+    -----
+    - Hopf: :func:`.boundary.first_instability` towards ``a < 0``, in a bracket
+      around the linear prediction from the healthy point (widened, then a scan
+      from ``a = 0``); the first instability must be a Hopf point. Gradient: the
+      exact eigenvalue derivative of the loop's own map
+      (:func:`.stability.stiffness_row_sensitivities`) over ``d sigma / d a``.
+    - Pitchfork: exact. With ``g = C L^-1 B`` (the static gain of the stiffness
+      ``L``), ``det(L + B [a b] C) = det(L) (1 + a g0 + b g1)``, so
+      ``a* = -(1 + b g1) / g0`` and ``d a* = -(a* dg0 + b dg1) / g0`` with
+      ``dg = -C L^-1 dL L^-1 B`` (one row of ``L`` per node).
+    """
+
+    def __init__(self, baseline_params: PanelParameters, loop=CONTINUOUS, *,
+                 candidate_locations: Sequence[float] | None = None):
+        if not isinstance(baseline_params, PanelParameters):
+            raise ParameterError(
+                f"baseline_params must be PanelParameters, got {baseline_params!r}")
+        self.params = baseline_params
+        self.loop = require_loop(loop)
+        model = PanelModel(baseline_params)
+        m = model.sections
+        self.sections = m
+        locations = (tuple(k / m for k in range(1, m)) if candidate_locations is None
+                     else require_sorted_finite("candidate_locations", candidate_locations))
+        nodes = []
+        for x in locations:
+            k = round(x * m)
+            if abs(x * m - k) > 1e-9 or not 1 <= k <= m - 1:
+                raise ParameterError(
+                    f"candidate_locations must be interior nodes k/{m}, got {x:g}")
+            nodes.append(k - 1)
+        self.locations = tuple(float(x) for x in locations)
+        self._nodes = np.array(nodes, dtype=int)
+        self._baseline_ratio = model.stiffness_ratio[self._nodes]
+        d2 = model.second_difference
+        # row j: d(stiffness)/d(S_r at node j) (panel.py: L = diag(S_r)(-D4 + R_x D2) - lambda D1)
+        self._stiffness_by_ratio = (-(d2 @ d2) + baseline_params.inplane_load * d2).tocsr()
+        self._plants: OrderedDict = OrderedDict()
+        self._points: dict = {}
+        self._hopf_solved: dict = {}    # (station, b) -> [(levels, a, gradient)]
+        #: Boundary solves done (cache misses), for budgets and tests.
+        self.solves = 0
+
+    @property
+    def candidate_count(self) -> int:
+        return len(self.locations)
+
+    def levels_vector(self, damages: dict[float, float] | None = None) -> np.ndarray:
+        """A level vector over the candidates from ``{location: level}`` (none: healthy)."""
+        levels = np.zeros(self.candidate_count)
+        for x, level in (damages or {}).items():
+            matches = [j for j, c in enumerate(self.locations) if abs(c - x) <= 1e-9]
+            if not matches:
+                raise ParameterError(f"damage location {x:g} is not a candidate location")
+            levels[matches[0]] = require_range("level", level, 0.0, LEVEL_MAX)
+        return levels
+
+    def predict(self, station: float, kind: str, b: float, levels) -> tuple[float, np.ndarray]:
+        """Boundary ``a*`` for damage ``levels`` and ``d a* / d level_j`` at every candidate.
+
+        Parameters
+        ----------
+        station : float
+        kind : {'hopf', 'pitchfork'}
+        b : float
+        levels : array_like (candidate_count,)
+            Level at every candidate, each in [0, :data:`LEVEL_MAX`].
+
+        Returns
+        -------
+        a : float
+        gradient : ndarray (candidate_count,)
+
+        Raises
+        ------
+        ConvergenceError
+            When the boundary cannot be solved (or the first instability towards
+            ``a < 0`` is not a Hopf point).
+        """
+        station = require_range("station", station, 0.0, 1.0, low_open=True, high_open=True)
+        kind = require_choice("kind", kind, OBSERVATION_KINDS)
+        b = require_real("b", b)
+        levels = np.asarray(levels, dtype=float)
+        if levels.shape != (self.candidate_count,) or not np.all(
+                (levels >= 0) & (levels <= LEVEL_MAX)):
+            raise ParameterError(
+                f"levels must be {self.candidate_count} values in [0, {LEVEL_MAX}], got {levels}")
+        level_key = tuple(np.round(levels, LEVEL_KEY_DECIMALS).tolist())
+        key = (station, kind, b, level_key)
+        if key not in self._points:
+            plant = self._plant(station, level_key)
+            if kind == "pitchfork":
+                self._points[key] = self._pitchfork(plant, b)
+            else:
+                self._points[key] = self._hopf(plant, station, b, levels)
+            self.solves += 1
+        a, gradient = self._points[key]
+        return a, gradient.copy()
+
+    def _plant(self, station: float, level_key: tuple) -> PanelModel:
+        key = (station, level_key)
+        if key in self._plants:
+            self._plants.move_to_end(key)
+            return self._plants[key]
+        regions = [section_damage(x, level, self.sections)
+                   for x, level in zip(self.locations, level_key, strict=True) if level > 0]
+        params = self.params.with_damage(*self.params.damage, *regions)
+        plant = PanelModel(replace(params, sensor_location=station, actuator_location=station))
+        self._plants[key] = plant
+        if len(self._plants) > PLANT_CACHE_SIZE:
+            self._plants.popitem(last=False)
+        return plant
+
+    def _to_level_gradient(self, da_dratio: np.ndarray) -> np.ndarray:
+        # S_r,j = S_r0,j (1 - level_j): d/dlevel_j = -S_r0,j d/dS_r,j
+        return -self._baseline_ratio * da_dratio[self._nodes]
+
+    def _pitchfork(self, plant: PanelModel, b: float) -> tuple[float, np.ndarray]:
+        stiffness = plant.stiffness_operator.toarray()
+        lu = sl.lu_factor(stiffness)
+        static = sl.lu_solve(lu, plant.input_vector)                     # L^-1 B
+        adjoint = sl.lu_solve(lu, plant.output_matrix.T, trans=1)        # L^-T C^T
+        gain = plant.output_matrix @ static
+        if abs(gain[0]) < 1e-14 * max(1.0, abs(gain[1])):
+            raise ConvergenceError(f"no pitchfork at b = {b:g}: the static gain to w vanishes")
+        a = float(-(1.0 + b * gain[1]) / gain[0])
+        row_change = self._stiffness_by_ratio @ static                   # dL_j L^-1 B, row j
+        d_gain = -adjoint * row_change[:, None]                          # (dof, 2)
+        da_dratio = -(a * d_gain[:, 0] + b * d_gain[:, 1]) / gain[0]
+        return a, self._to_level_gradient(da_dratio)
+
+    def _hopf(self, plant: PanelModel, station: float, b: float, levels: np.ndarray
+              ) -> tuple[float, np.ndarray]:
+        point = None
+        solved = self._hopf_solved.setdefault((station, b), [])
+        if solved:  # predict from the nearest solved damage state
+            near_levels, near_a, near_gradient = min(
+                solved, key=lambda item: float(np.abs(item[0] - levels).sum()))
+            change = float(near_gradient @ (levels - near_levels))
+            point = self._bracketed_hopf(plant, b, near_a + change, abs(change))
+        if point is None:
+            point = first_instability(plant, b, self.loop, direction=HOPF_DIRECTION)
+        if point.kind != "hopf" or point.status != "converged":
+            raise ConvergenceError(
+                f"station x = {station:g}, b = {b:g} ({self.loop.describe()}): the first "
+                f"instability towards a < 0 is a {point.status} {point.kind} point at "
+                f"a = {point.a:.6g}, not a converged Hopf point")
+        crit = critical_eigenvalue(plant, point.a, b, self.loop)
+        dsigma_dratio = stiffness_row_sensitivities(plant, point.a, b, crit.eigenvalue,
+                                                    self._stiffness_by_ratio, self.loop)
+        gradient = self._to_level_gradient(-dsigma_dratio / crit.gradient[0])
+        solved.append((levels.copy(), point.a, gradient))
+        return point.a, gradient
+
+    def _bracketed_hopf(self, plant: PanelModel, b: float, predicted: float, change: float):
+        """The first crossing in a bracket around ``predicted``; None if no bracket fits."""
+        half = max(BRACKET_HALF_WIDTH * max(1.0, abs(predicted)),
+                   BRACKET_CHANGE_FRACTION * change)
+        for _ in range(BRACKET_WIDENINGS + 1):
+            near = predicted - HOPF_DIRECTION * half
+            if HOPF_DIRECTION * near <= 0:       # the bracket reaches a = 0: scan instead
+                return None
+            try:
+                return first_instability(plant, b, self.loop, direction=HOPF_DIRECTION,
+                                         a_bracket=(near, predicted + HOPF_DIRECTION * half))
+            except ParameterError:              # an end on the wrong side: widen
+                half *= 4.0
+        return None
+
