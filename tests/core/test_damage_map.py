@@ -12,21 +12,22 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from bifmorph_nodes.core.boundary import hopf_point, pitchfork_point
-from bifmorph_nodes.core.damage_map import (
+from bifmorph_nodes.core.analysis.boundary import hopf_point, pitchfork_point
+from bifmorph_nodes.core.analysis.stability import SampledLoop
+from bifmorph_nodes.core.identification import BoundaryObservation
+from bifmorph_nodes.core.identification.damage_map import (
     IDENTIFIABLE_LEVEL_STD,
     SELECTION_ALPHA,
     DamageMapper,
     synthetic_points,
 )
-from bifmorph_nodes.core.identification import MODEL_ERROR, BoundaryObservation
-from bifmorph_nodes.core.panel import PanelModel, PanelParameters, section_damage
-from bifmorph_nodes.core.stability import SampledLoop
-from bifmorph_nodes.core.station_predictions import (
+from bifmorph_nodes.core.identification.panel_fit import MODEL_ERROR
+from bifmorph_nodes.core.identification.station_predictions import (
     PanelBoundaryModel,
     StationObservation,
     station_observations,
 )
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters, section_damage
 from bifmorph_nodes.core.validation import ParameterError
 
 SECTIONS = 8

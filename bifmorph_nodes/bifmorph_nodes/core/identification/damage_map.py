@@ -46,19 +46,19 @@ from typing import Sequence
 import numpy as np
 from scipy import optimize, stats
 
-from .identification import DETECTION_Z, MODEL_ERROR, SET_CONFIDENCE, TIE_CHI2, _ranges
-from .station_predictions import (
-    LEVEL_MAX,
-    PanelBoundaryModel,
-    StationObservation,
-    station_observations,
-)
-from .validation import (
+from ..validation import (
     ConvergenceError,
     ParameterError,
     require_int,
     require_positive,
     require_range,
+)
+from .panel_fit import MODEL_ERROR, SET_CONFIDENCE, TIE_CHI2
+from .results import DETECTION_Z, LEVEL_MAX, location_ranges
+from .station_predictions import (
+    PanelBoundaryModel,
+    StationObservation,
+    station_observations,
 )
 
 #: A candidate is identifiable when the Cramer-Rao std of a damage level there is at
@@ -191,7 +191,7 @@ class DamageMapper:
         The map's identifiability threshold (:data:`IDENTIFIABLE_LEVEL_STD`).
     model_error : float
         Relative model error added in quadrature to every point's sigma
-        (:data:`.identification.MODEL_ERROR`).
+        (:data:`.panel_fit.MODEL_ERROR`).
     """
 
     def __init__(self, model: PanelBoundaryModel, *, max_damages: int = MAX_DAMAGES,
@@ -447,9 +447,9 @@ class DamageMapper:
         seen = [x for x, ok in zip(self.locations, identifiable, strict=True) if ok]
         unseen = [x for x, ok in zip(self.locations, identifiable, strict=True) if not ok]
         where = (f"stations x = {', '.join(f'{s:g}' for s in stations)}; identifiable at "
-                 f"x in [{_ranges(seen, self._spacing)}]")
+                 f"x in [{location_ranges(seen, self._spacing)}]")
         if unseen:
-            where += f", not at x in [{_ranges(unseen, self._spacing)}]"
+            where += f", not at x in [{location_ranges(unseen, self._spacing)}]"
         notes = "; the fit is rejected by the chi-square test (low confidence)" if misfit else ""
         if self._failures:
             notes += f"; {len(self._failures)} model boundary solves failed"
@@ -458,7 +458,7 @@ class DamageMapper:
         found = "; ".join(
             f"level {d.level:.3f} +- {d.level_std:.3f} at x = {d.location:.3f} +- "
             f"{d.location_std:.3f} (consistent x in "
-            f"[{_ranges(d.consistent_locations, self._spacing)}])" for d in damages)
+            f"[{location_ranges(d.consistent_locations, self._spacing)}])" for d in damages)
         return f"{len(damages)} damage(s) detected: {found} ({where}){notes}"
 
 

@@ -11,7 +11,7 @@ candidate. That is the one place to swap in other boundary solvers or
 sensitivities (e.g. the stations module's).
 
 Damage model: candidate ``j`` is an interior node ``x_j``; a level ``l_j``
-is the paper's one-section stiffness loss centred there (:func:`.panel.section_damage`),
+is the paper's one-section stiffness loss centred there (:func:`..models.panel.section_damage`),
 on top of the baseline's own ratio: ``S_r,j = S_r0,j (1 - l_j)``.
 """
 from __future__ import annotations
@@ -23,11 +23,15 @@ from typing import Sequence
 import numpy as np
 import scipy.linalg as sl
 
-from .boundary import first_instability
-from .identification import as_observations
-from .panel import PanelModel, PanelParameters, section_damage
-from .stability import CONTINUOUS, critical_eigenvalue, require_loop, stiffness_row_sensitivities
-from .validation import (
+from ..analysis.boundary import first_instability
+from ..analysis.stability import (
+    CONTINUOUS,
+    critical_eigenvalue,
+    require_loop,
+    stiffness_row_sensitivities,
+)
+from ..models.panel import PanelModel, PanelParameters, section_damage
+from ..validation import (
     ConvergenceError,
     ParameterError,
     require_choice,
@@ -36,6 +40,8 @@ from .validation import (
     require_real,
     require_sorted_finite,
 )
+from .observations import as_observations
+from .results import LEVEL_MAX
 
 #: Boundary kinds a station observation can have.
 OBSERVATION_KINDS = ("hopf", "pitchfork")
@@ -57,8 +63,6 @@ BRACKET_WIDENINGS = 3
 PLANT_CACHE_SIZE = 64
 #: Levels are rounded to this before they key the caches (far below any level's std).
 LEVEL_KEY_DECIMALS = 12
-#: Largest level the model takes (as the single-damage identifier).
-LEVEL_MAX = 0.95
 
 
 @dataclass(frozen=True)
@@ -98,7 +102,7 @@ def station_observations(points, name: str = "points") -> tuple[StationObservati
     """Measured points as :class:`StationObservation` records.
 
     Accepts :class:`StationObservation` objects, or anything
-    :func:`.identification.as_observations` accepts (its rule turns the
+    :func:`.observations.as_observations` accepts (its rule turns the
     bracket into ``sigma``), read with optional ``station`` (default
     :data:`DEFAULT_STATION`) and ``kind`` (default :data:`DEFAULT_KIND`)
     attributes: old points and messages mean a Hopf point at x = 1/2.
@@ -144,11 +148,11 @@ class PanelBoundaryModel:
 
     Notes
     -----
-    - Hopf: :func:`.boundary.first_instability` towards ``a < 0``, in a bracket
+    - Hopf: :func:`..analysis.boundary.first_instability` towards ``a < 0``, in a bracket
       around the linear prediction from the healthy point (widened, then a scan
       from ``a = 0``); the first instability must be a Hopf point. Gradient: the
       exact eigenvalue derivative of the loop's own map
-      (:func:`.stability.stiffness_row_sensitivities`) over ``d sigma / d a``.
+      (:func:`..analysis.stability.stiffness_row_sensitivities`) over ``d sigma / d a``.
     - Pitchfork: exact. With ``g = C L^-1 B`` (the static gain of the stiffness
       ``L``), ``det(L + B [a b] C) = det(L) (1 + a g0 + b g1)``, so
       ``a* = -(1 + b g1) / g0`` and ``d a* = -(a* dg0 + b dg1) / g0`` with
