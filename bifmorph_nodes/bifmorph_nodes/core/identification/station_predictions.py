@@ -40,6 +40,7 @@ from ..validation import (
     require_real,
     require_sorted_finite,
 )
+from .model_hopf import ModelHopfMixin
 from .observations import as_observations
 from .results import LEVEL_MAX
 
@@ -51,14 +52,6 @@ DEFAULT_STATION = 0.5
 DEFAULT_KIND = "hopf"
 #: The panel's Hopf (flutter) points lie at a < 0 (paper: a = -468.7 at b = 0).
 HOPF_DIRECTION = -1
-#: Half width of the first bracket around the linear prediction of a damaged Hopf point
-#: (from the nearest solved damage state), relative to |a|, at least; and as a fraction of
-#: the predicted change (the prediction errs by O(change^2): 1.4 % for 20 % at x = 1/2 plus
-#: 10 % at x = 1/4 from the healthy point, at m = 8).
-BRACKET_HALF_WIDTH = 1e-4
-BRACKET_CHANGE_FRACTION = 0.5
-#: Times the bracket is widened (x 4 each) before the solve scans from a = 0.
-BRACKET_WIDENINGS = 3
 #: Damaged plants kept (each holds its cached loop matrices).
 PLANT_CACHE_SIZE = 64
 #: Levels are rounded to this before they key the caches (far below any level's std).
@@ -130,7 +123,7 @@ def station_observations(points, name: str = "points") -> tuple[StationObservati
     return tuple(out)
 
 
-class PanelBoundaryModel:
+class PanelBoundaryModel(ModelHopfMixin):
     """Boundary ``a*`` and ``d a* / d level`` of the panel for any station, kind and damage.
 
     Every answer is cached per ``(station, kind, b, levels)``; damaged plants
@@ -148,9 +141,12 @@ class PanelBoundaryModel:
 
     Notes
     -----
-    - Hopf: :func:`..analysis.boundary.first_instability` towards ``a < 0``, in a bracket
-      around the linear prediction from the healthy point (widened, then a scan
-      from ``a = 0``); the first instability must be a Hopf point. Gradient: the
+    - Hopf: the first point of a station by :func:`..analysis.boundary.first_instability`
+      towards ``a < 0``; every other by the identifier's model Hopf solve
+      (:class:`.model_hopf.ModelHopfMixin`: Newton tracking the eigenvalue, a
+      bracketed fallback, a whole-spectrum check) from the first-order prediction
+      of the nearest solved point (in ``b`` along the boundary, and in the
+      levels); the critical eigenvalue must be complex. Gradient: the
       exact eigenvalue derivative of the loop's own map
       (:func:`..analysis.stability.stiffness_row_sensitivities`) over ``d sigma / d a``.
     - Pitchfork: exact. With ``g = C L^-1 B`` (the static gain of the stiffness
@@ -186,7 +182,8 @@ class PanelBoundaryModel:
         self._stiffness_by_ratio = (-(d2 @ d2) + baseline_params.inplane_load * d2).tocsr()
         self._plants: OrderedDict = OrderedDict()
         self._points: dict = {}
-        self._hopf_solved: dict = {}    # (station, b) -> [(levels, a, gradient)]
+        # station -> [(b, levels, a, eigenvalue, gradient, slope)] of the solved Hopf points
+        self._hopf_solved: dict = {}
         #: Boundary solves done (cache misses), for budgets and tests.
         self.solves = 0
 
@@ -280,39 +277,34 @@ class PanelBoundaryModel:
 
     def _hopf(self, plant: PanelModel, station: float, b: float, levels: np.ndarray
               ) -> tuple[float, np.ndarray]:
-        point = None
-        solved = self._hopf_solved.setdefault((station, b), [])
-        if solved:  # predict from the nearest solved damage state
-            near_levels, near_a, near_gradient = min(
-                solved, key=lambda item: float(np.abs(item[0] - levels).sum()))
-            change = float(near_gradient @ (levels - near_levels))
-            point = self._bracketed_hopf(plant, b, near_a + change, abs(change))
-        if point is None:
+        solved = self._hopf_solved.setdefault(station, [])
+        if solved:
+            a, crit = self._hopf_solve(plant, b, *self._hopf_prediction(solved, b, levels))
+        else:
             point = first_instability(plant, b, self.loop, direction=HOPF_DIRECTION)
-        if point.kind != "hopf" or point.status != "converged":
+            a, crit = point.a, critical_eigenvalue(plant, point.a, b, self.loop)
+        if crit.is_real:
             raise ConvergenceError(
                 f"station x = {station:g}, b = {b:g} ({self.loop.describe()}): the first "
-                f"instability towards a < 0 is a {point.status} {point.kind} point at "
-                f"a = {point.a:.6g}, not a converged Hopf point")
-        crit = critical_eigenvalue(plant, point.a, b, self.loop)
-        dsigma_dratio = stiffness_row_sensitivities(plant, point.a, b, crit.eigenvalue,
+                f"instability towards a < 0 is a real eigenvalue at a = {a:.6g}, not a Hopf point")
+        dsigma_dratio = stiffness_row_sensitivities(plant, a, b, crit.eigenvalue,
                                                     self._stiffness_by_ratio, self.loop)
         gradient = self._to_level_gradient(-dsigma_dratio / crit.gradient[0])
-        solved.append((levels.copy(), point.a, gradient))
-        return point.a, gradient
+        slope = -crit.gradient[1] / crit.gradient[0]          # da/db along the boundary
+        solved.append((b, levels.copy(), a, crit.eigenvalue, gradient, slope))
+        return a, gradient
 
-    def _bracketed_hopf(self, plant: PanelModel, b: float, predicted: float, change: float):
-        """The first crossing in a bracket around ``predicted``; None if no bracket fits."""
-        half = max(BRACKET_HALF_WIDTH * max(1.0, abs(predicted)),
-                   BRACKET_CHANGE_FRACTION * change)
-        for _ in range(BRACKET_WIDENINGS + 1):
-            near = predicted - HOPF_DIRECTION * half
-            if HOPF_DIRECTION * near <= 0:       # the bracket reaches a = 0: scan instead
-                return None
-            try:
-                return first_instability(plant, b, self.loop, direction=HOPF_DIRECTION,
-                                         a_bracket=(near, predicted + HOPF_DIRECTION * half))
-            except ParameterError:              # an end on the wrong side: widen
-                half *= 4.0
-        return None
+    @staticmethod
+    def _hopf_prediction(solved, b: float, levels: np.ndarray) -> tuple[float, complex]:
+        """``(a, eigenvalue)`` predicted from the nearest solved point of the station.
 
+        Same ``b``: the nearest damage state, first order in the levels; else
+        the nearest ``b`` of the same damage state (or of any), first order in
+        ``b`` along the boundary and in the levels.
+        """
+        def distance(entry):
+            b_near, levels_near = entry[0], entry[1]
+            return (abs(b_near - b), float(np.abs(levels_near - levels).sum()))
+
+        b_near, levels_near, a, eigenvalue, gradient, slope = min(solved, key=distance)
+        return a + slope * (b - b_near) + float(gradient @ (levels - levels_near)), eigenvalue
