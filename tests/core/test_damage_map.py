@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy import stats
+from scipy import optimize, stats
 
 from bifmorph_nodes.core.analysis.boundary import hopf_point, pitchfork_point
 from bifmorph_nodes.core.analysis.stability import SampledLoop
@@ -98,9 +98,23 @@ def test_ten_percent_at_the_quarter_point_is_located_and_graded(model):
     assert result.fit_probability > SELECTION_ALPHA and not result.low_confidence
 
 
-def test_the_papers_multiple_case_finds_both_damages(model):
+MULTIPLE = {0.5: 0.20, 0.25: 0.10}
+
+
+@pytest.fixture(scope="module")
+def multiple_points(model):
+    return synthetic_points(model, DESIGN, MULTIPLE, relative_sigma=RELATIVE_SIGMA,
+                            rng=np.random.default_rng(3))
+
+
+@pytest.fixture(scope="module")
+def multiple_result(model, multiple_points):
+    return DamageMapper(model).fit(multiple_points)
+
+
+def test_the_papers_multiple_case_finds_both_damages(multiple_result):
     """20 % at 1/2 plus 10 % at 1/4 (the paper: 'difficult to detect' from one station)."""
-    result = _fit(model, {0.5: 0.20, 0.25: 0.10}, seed=3)
+    result = multiple_result
     found = {d.location: d for d in result.damages}
     assert sorted(found) == [0.25, 0.5]
     assert found[0.5].level == pytest.approx(0.20, abs=0.02)
@@ -110,6 +124,22 @@ def test_the_papers_multiple_case_finds_both_damages(model):
     dof = len(DESIGN)
     assert chi2_1 > stats.chi2.ppf(1 - SELECTION_ALPHA, dof - 2)
     assert chi2_2 <= stats.chi2.ppf(1 - SELECTION_ALPHA, dof - 4) < chi2_1 < chi2_0
+
+
+def test_the_nonlinear_refinement_makes_the_two_damage_fit_consistent(model, multiple_points,
+                                                                      multiple_result):
+    """Eq. (8) alone, even at the true locations, is rejected; the refined fit is not."""
+    healthy = [model.predict(p.station, p.kind, p.b, np.zeros(len(model.locations)))
+               for p in multiple_points]
+    a0 = np.array([h[0] for h in healthy])
+    columns = [model.locations.index(x) for x in sorted(MULTIPLE)]
+    sensitivities = np.array([h[1] for h in healthy])[:, columns]
+    sigma = np.hypot([p.sigma for p in multiple_points], MODEL_ERROR * np.abs(a0))
+    a = np.array([p.a for p in multiple_points])
+    _, norm = optimize.nnls(sensitivities / sigma[:, None], (a - a0) / sigma)
+    limit = stats.chi2.ppf(1 - SELECTION_ALPHA, len(multiple_points) - 4)
+    assert norm ** 2 > 10 * limit
+    assert multiple_result.chi2 <= limit and multiple_result.fit_probability > SELECTION_ALPHA
 
 
 def test_false_alarms_on_a_healthy_panel_stay_at_the_selection_alpha(model):
