@@ -7,6 +7,7 @@ other two have no flutter point towards a < 0), with noise at the sweep's
 sigma (0.03 % of |a|), seeded.
 """
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -175,6 +176,17 @@ def test_old_points_mean_a_hopf_point_at_the_middle_station():
     old = BoundaryObservation(a=-420.0, b=0.0, sigma=0.1)
     (obs,) = station_observations([old])
     assert (obs.station, obs.kind, obs.a, obs.sigma) == (0.5, "hopf", -420.0, 0.1)
+
+
+def test_message_like_points_carry_station_and_kind():
+    """A bracket [a_lower, a_upper] at 95 % gives sigma = width / 3.92 (the shared rule)."""
+    message = SimpleNamespace(a=55.0, b=0.0, a_lower=54.9, a_upper=55.1, station=0.25,
+                              kind="PITCHFORK")
+    (obs,) = station_observations([message])
+    assert (obs.station, obs.kind) == (0.25, "pitchfork")
+    assert obs.sigma == pytest.approx(0.2 / (2 * stats.norm.isf(0.025)))
+    with pytest.raises(ParameterError, match=r"points\[0\].*kind"):
+        station_observations([SimpleNamespace(**{**vars(message), "kind": "fold"})])
 
 
 @pytest.mark.parametrize("fields,message", [

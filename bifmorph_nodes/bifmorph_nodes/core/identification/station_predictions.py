@@ -96,9 +96,10 @@ def station_observations(points, name: str = "points") -> tuple[StationObservati
 
     Accepts :class:`StationObservation` objects, or anything
     :func:`.observations.as_observations` accepts (its rule turns the
-    bracket into ``sigma``), read with optional ``station`` (default
-    :data:`DEFAULT_STATION`) and ``kind`` (default :data:`DEFAULT_KIND`)
-    attributes: old points and messages mean a Hopf point at x = 1/2.
+    bracket into ``sigma``), read with optional ``station`` (missing or None:
+    :data:`DEFAULT_STATION`) and ``kind`` (missing or empty: :data:`DEFAULT_KIND`;
+    case-insensitive) attributes: old points and messages mean a Hopf point at
+    x = 1/2.
     """
     try:
         items = list(points)
@@ -113,11 +114,13 @@ def station_observations(points, name: str = "points") -> tuple[StationObservati
             out.append(p)
             continue
         base = as_observations([p], f"{name}[{i}]")[0]
+        station = getattr(p, "station", None)
+        kind = getattr(p, "kind", None) or DEFAULT_KIND
         try:
             out.append(StationObservation(
-                station=getattr(p, "station", DEFAULT_STATION),
-                kind=getattr(p, "kind", DEFAULT_KIND), a=base.a, b=base.b, sigma=base.sigma,
-                confirmed=base.confirmed))
+                station=DEFAULT_STATION if station is None else station,
+                kind=kind.lower() if isinstance(kind, str) else kind, a=base.a, b=base.b,
+                sigma=base.sigma, confirmed=base.confirmed))
         except ParameterError as exc:
             raise ParameterError(f"{name}[{i}]: {exc}") from None
     return tuple(out)
