@@ -10,26 +10,32 @@ into one estimate over the candidate nodes:
 2. **Sparse non-negative fit with model selection**: for ``K = 1, 2, ...``
    damages the best supports by NNLS on the weighted sensitivities
    (exhaustive over all ``C(n, K)`` supports up to :data:`EXHAUSTIVE_SUPPORTS`,
-   else forward from the best ``K - 1`` supports), each refined on the
-   NONLINEAR model (the boundary recomputed for the fitted damage):
-   Gauss-Newton on the levels with the exact gradients, and moves of each
-   damage to the best location of its profile. Selection is a chi-square
+   else forward from the best ``K - 1`` supports), the best
+   :data:`REFINED_SUPPORTS` refined on the NONLINEAR model (the boundary
+   recomputed for the fitted damage): Gauss-Newton on the levels with the
+   exact gradients; the selected fit's damages are then moved to the best
+   location of their profiles (refitted again). Selection is a chi-square
    test, sequential from ``K = 0``: stop at the first ``K`` whose fit is not
    rejected (``chi2_K <= chi2_(n - 2K)`` quantile ``1 - alpha``); go on to
    ``K + 1`` only while it improves the fit significantly (``chi2_K -
    chi2_(K+1)`` above the ``chi2_2`` quantile) with every level above
    ``detection_z`` standard deviations. Why a chi-square test and not AIC/BIC:
    the points' sigmas are known (the sweep's brackets), so the healthy fit's
-   chi-square is an absolute test whose ``alpha`` IS the false-alarm rate on
-   a healthy panel, whatever the search over locations; AIC (penalty 2 per
-   parameter) would add a damage to a healthy panel ~14 % of the time and
-   BIC's penalty depends on the number of points, not on the noise.
+   chi-square is an absolute test whose ``alpha`` bounds the false-alarm rate
+   on a healthy panel, whatever the search over locations (the improvement
+   and significance tests only lower it); AIC (penalty 2 per parameter) would
+   add a damage to a healthy panel at least 14 % of the time (``P(chi2_2 > 4)``
+   at one location, more over the search), and BIC's penalty grows with the
+   number of points, not with the noise.
 3. **Uncertainties**: each damage's level std from the Fisher information
    ``J^T W J`` of the nonlinear model at the fit (joint over the damages);
    its *consistent locations* are the candidates where the damage, moved
    there with every level refitted, is not rejected against the best fit at
    95 % (``delta chi2 <= chi2_1`` quantile, times the reduced chi-square when
-   that exceeds 1); location std the likelihood-weighted spread over them.
+   that exceeds 1; the profile is linearized with the fit's nonlinear
+   correction held, and its candidates within :data:`PROFILE_WINDOW`
+   thresholds refitted on the nonlinear model); location std the
+   likelihood-weighted spread over the profile.
 4. **Map**: at every candidate a level and its std: a found damage's level
    and joint std; elsewhere the level of one more damage there fitted to the
    final residual, with the Cramer-Rao std ``1 / sqrt(F_jj)`` of the Fisher
