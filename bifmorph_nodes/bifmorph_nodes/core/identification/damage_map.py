@@ -329,7 +329,8 @@ class DamageMapper:
                     start = fit.levels.copy()
                     start[j] = fit.levels[fit.support[k]]
                     candidate = self._refine(support, start[list(support)])
-                    if candidate.chi2 < fit.chi2 - TIE_CHI2:
+                    if candidate.chi2 < fit.chi2 - TIE_CHI2 and np.all(
+                            candidate.levels[list(support)] > 0):
                         fit, moved = candidate, True
                         break
             if not moved:
