@@ -144,8 +144,10 @@ class DamageMapResult:
     selection : tuple of (int, float)
         ``(K, chi2)`` of the best refined fit for every ``K`` tried.
     low_confidence : bool
-        The selected fit is rejected (misfit), a fit failed, or a found
-        damage sits where the map is not identifiable.
+        The selected fit is rejected (misfit), a model solve in its location
+        profile failed (consistent locations may be missing; failed solves of
+        alternative supports in the search are only named in the summary), or
+        a found damage sits where the map is not identifiable.
     residual : float
         rms misfit in units of ``a``.
     summary : str
@@ -277,7 +279,7 @@ class DamageMapper:
             try:
                 fit = self._refine(support, levels)
             except ConvergenceError as error:
-                self._failures.append(str(error))
+                self._failures.append(("search", count, str(error)))
                 continue
             if np.all(fit.levels[list(fit.support)] > 0):
                 fits.append(fit)
@@ -314,7 +316,7 @@ class DamageMapper:
             try:
                 profile[j] = self._refine(support, start[list(support)]).chi2
             except ConvergenceError as error:
-                self._failures.append(str(error))
+                self._failures.append(("profile", len(fit.support), str(error)))
         return profile
 
     def _moved(self, fit: _Fit) -> _Fit:
@@ -362,7 +364,8 @@ class DamageMapper:
             When the healthy boundary of some point cannot be solved.
         """
         self._obs = station_observations(points)
-        self._failures: list[str] = []
+        # (stage, damage count, message) of every failed model solve
+        self._failures: list[tuple[str, int, str]] = []
         healthy_levels = np.zeros(len(self.locations))
         self._a = np.array([o.a for o in self._obs])
         pairs = [self.model.predict(o.station, o.kind, o.b, healthy_levels) for o in self._obs]
@@ -393,7 +396,7 @@ class DamageMapper:
             try:
                 best = self._moved(best)
             except ConvergenceError as error:
-                self._failures.append(str(error))
+                self._failures.append(("move", len(best.support), str(error)))
         return self._result(best, selection)
 
     def _covariance(self, fit: _Fit) -> np.ndarray:
@@ -437,7 +440,10 @@ class DamageMapper:
         probability = float(stats.chi2.sf(fit.chi2, dof))
         misfit = probability < self.alpha
         blind = any(not identifiable[self.locations.index(d.location)] for d in damages)
-        low_confidence = bool(misfit or self._failures or blind)
+        # a failed search solve only lost an alternative; an accepted fit explains the points
+        # anyway, and a rejected one is a misfit. A failed profile loses consistent locations.
+        incomplete = any(stage != "search" for stage, _, _ in self._failures)
+        low_confidence = bool(misfit or incomplete or blind)
         stations = tuple(sorted({o.station for o in self._obs}))
         return DamageMapResult(
             locations=self.locations, levels=tuple(float(v) for v in levels),
@@ -459,7 +465,8 @@ class DamageMapper:
             where += f", not at x in [{location_ranges(unseen, self._spacing)}]"
         notes = "; the fit is rejected by the chi-square test (low confidence)" if misfit else ""
         if self._failures:
-            notes += f"; {len(self._failures)} model boundary solves failed"
+            notes += (f"; {len(self._failures)} model boundary solves failed (first: "
+                      f"{self._failures[0][2]})")
         if not damages:
             return f"no damage detected ({where}){notes}"
         found = "; ".join(
