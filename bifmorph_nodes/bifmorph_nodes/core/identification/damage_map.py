@@ -59,7 +59,7 @@ from ..validation import (
     require_positive,
     require_range,
 )
-from .panel_fit import MODEL_ERROR, SET_CONFIDENCE, TIE_CHI2
+from .panel_fit import MAX_REFINE_LEVEL, MODEL_ERROR, SET_CONFIDENCE, TIE_CHI2
 from .results import DETECTION_Z, LEVEL_MAX, location_ranges
 from .station_predictions import (
     PanelBoundaryModel,
@@ -81,6 +81,10 @@ EXHAUSTIVE_SUPPORTS = 5000
 REFINED_SUPPORTS = 2
 #: Gauss-Newton iterations on the levels (quadratic convergence: 2-3 from the linear fit).
 GAUSS_NEWTON_MAXITER = 8
+#: Largest level change of one Gauss-Newton step (a trust region: from the linear
+#: fit the steps are < 0.02 for the paper's 20 % + 10 % case; a longer one is a
+#: wrong support running away, whose boundary may not exist).
+MAX_LEVEL_STEP = 0.1
 #: Gauss-Newton stops when no level moves by more than this (far below any std).
 LEVEL_STEP_TOLERANCE = 1e-7
 #: Profile candidates within this many consistent-set thresholds (on the linearized
@@ -236,6 +240,7 @@ class DamageMapper:
         for _ in range(GAUSS_NEWTON_MAXITER):
             jac = fit.gradient[:, support] * self._w[:, None]
             step = np.linalg.lstsq(jac, (self._a - fit.predicted) * self._w, rcond=None)[0]
+            step *= min(1.0, MAX_LEVEL_STEP / max(float(np.abs(step).max()), 1e-300))
             new = levels.copy()
             new[list(support)] = np.clip(levels[list(support)] + step, 0.0, LEVEL_MAX)
             if np.max(np.abs(new - levels)) <= LEVEL_STEP_TOLERANCE:
@@ -247,12 +252,14 @@ class DamageMapper:
     def _linear_fits(self, supports) -> list[tuple[float, tuple[int, ...], np.ndarray]]:
         """NNLS on the healthy sensitivities for each support: ``(chi2, support, levels)``.
 
-        A support whose NNLS sets a level to 0 is a smaller model and is dropped.
+        A support whose NNLS sets a level to 0 is a smaller model and is dropped; one
+        that needs a level above :data:`.panel_fit.MAX_REFINE_LEVEL` is implausible
+        (and its model boundary may not exist) and is dropped too.
         """
         out = []
         for support in supports:
             levels, norm = optimize.nnls(self._sw[:, support], self._rw)
-            if np.all(levels > 0):
+            if np.all(levels > 0) and np.all(levels <= MAX_REFINE_LEVEL):
                 out.append((float(norm) ** 2, support, levels))
         out.sort(key=lambda item: (item[0], item[1]))
         return out
