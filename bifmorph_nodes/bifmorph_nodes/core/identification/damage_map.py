@@ -90,8 +90,10 @@ LEVEL_STEP_TOLERANCE = 1e-7
 #: Profile candidates within this many consistent-set thresholds (on the linearized
 #: profile) are refitted on the nonlinear model.
 PROFILE_WINDOW = 4.0
-#: At most this many nonlinear refits per damage and profile.
-PROFILE_REFITS = 6
+#: At most this many nonlinear refits per damage and profile, of this many Gauss-Newton
+#: steps each (from the fit's levels the first step takes the chi2 to ~0.1 of its optimum).
+PROFILE_REFITS = 4
+PROFILE_GAUSS_NEWTON_STEPS = 2
 #: Passes of location moves (each damage to its profile's best location).
 LOCATION_PASSES = 3
 
@@ -232,12 +234,13 @@ class DamageMapper:
         resid = (self._a - predicted) * self._w
         return _Fit(support, levels, float(resid @ resid), predicted, gradient)
 
-    def _refine(self, support: tuple[int, ...], start: np.ndarray) -> _Fit:
+    def _refine(self, support: tuple[int, ...], start: np.ndarray,
+                steps: int = GAUSS_NEWTON_MAXITER) -> _Fit:
         """Gauss-Newton on the levels of ``support`` (bounded to [0, LEVEL_MAX])."""
         levels = np.zeros(len(self.locations))
         levels[list(support)] = np.clip(start, 0.0, LEVEL_MAX)
         fit = self._evaluate(levels, support)
-        for _ in range(GAUSS_NEWTON_MAXITER):
+        for _ in range(steps):
             jac = fit.gradient[:, support] * self._w[:, None]
             step = np.linalg.lstsq(jac, (self._a - fit.predicted) * self._w, rcond=None)[0]
             step *= min(1.0, MAX_LEVEL_STEP / max(float(np.abs(step).max()), 1e-300))
@@ -295,12 +298,14 @@ class DamageMapper:
 
     # -- profiles and location moves -----------------------------------------------------
 
-    def _profile(self, fit: _Fit, k: int) -> np.ndarray:
+    def _profile(self, fit: _Fit, k: int, refits: int = PROFILE_REFITS) -> np.ndarray:
         """chi2 with damage ``k`` of ``fit`` moved to every candidate (levels refitted).
 
         Linearized on the healthy sensitivities with the fit's nonlinear
-        correction held, then the candidates within :data:`PROFILE_WINDOW`
-        thresholds refitted on the nonlinear model. Occupied candidates: inf.
+        correction held, then the best ``refits`` candidates within
+        :data:`PROFILE_WINDOW` thresholds refitted on the nonlinear model
+        (:data:`PROFILE_GAUSS_NEWTON_STEPS` steps from the fit's levels).
+        Occupied candidates: inf.
         """
         others = [j for i, j in enumerate(fit.support) if i != k]
         correction = fit.predicted - self._a0 - self._s @ fit.levels
@@ -316,22 +321,26 @@ class DamageMapper:
         threshold = self._threshold(fit)
         window = [j for j in np.argsort(profile, kind="stable")
                   if profile[j] - fit.chi2 <= PROFILE_WINDOW * threshold and j != fit.support[k]]
-        for j in window[:PROFILE_REFITS]:
+        for j in window[:refits]:
             support = tuple(sorted(others + [int(j)]))
             start = fit.levels.copy()
             start[int(j)] = fit.levels[fit.support[k]]
             try:
-                profile[j] = self._refine(support, start[list(support)]).chi2
+                profile[j] = self._refine(support, start[list(support)],
+                                          PROFILE_GAUSS_NEWTON_STEPS).chi2
             except ConvergenceError as error:
                 self._failures.append(("profile", len(fit.support), str(error)))
         return profile
 
     def _moved(self, fit: _Fit) -> _Fit:
-        """Move each damage to its profile's best location while that lowers chi2."""
+        """Move each damage to its profile's best location while that lowers chi2.
+
+        The linearized profile proposes the move; the nonlinear refit decides.
+        """
         for _ in range(LOCATION_PASSES):
             moved = False
             for k in range(len(fit.support)):
-                profile = self._profile(fit, k)
+                profile = self._profile(fit, k, refits=0)
                 j = int(np.argmin(profile))
                 if profile[j] < fit.chi2 - TIE_CHI2:
                     support = tuple(sorted(set(fit.support) - {fit.support[k]} | {j}))
