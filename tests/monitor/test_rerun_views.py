@@ -291,8 +291,12 @@ def test_blueprint_shows_every_logged_entity_in_a_view_of_the_right_kind():
         rrb.Spatial2DView: (e.HEALTHY_BOUNDARY, f"{e.MEASURED_POINTS}/healthy",
                             f"{e.MEASURED_INTERVALS}/healthy", e.DAMAGED_BOUNDARY,
                             f"{e.AMPLITUDE}/healthy", f"{e.PHASE_PORTRAIT}/healthy",
-                            e.DEFLECTION, *(f"{root}/axes/x_ticks" for root in (
-                                e.AB_PLANE, e.PHASE_PORTRAIT, e.AMPLITUDE, e.PANEL))),
+                            e.DEFLECTION, e.DAMAGE_MAP_STATIONS, e.DAMAGE_MAP_REGIONS,
+                            e.DAMAGE_MAP_ESTIMATE, e.DAMAGE_MAP_ERROR_BARS, e.DAMAGE_MAP_FOUND,
+                            e.DAMAGE_MAP_FOUND_BARS, e.DAMAGE_MAP_TRUTH, e.DAMAGE_MAP_TRUTH_MARKS,
+                            *(f"{root}/axes/x_ticks" for root in (
+                                e.AB_PLANE, e.PHASE_PORTRAIT, e.AMPLITUDE, e.PANEL,
+                                e.DAMAGE_MAP))),
         rrb.BarChartView: (e.DAMAGE_LEVELS, e.DAMAGE_UNIDENTIFIABLE, e.DAMAGE_BEST),
         rrb.TextLogView: (e.SCHEDULER_EVENTS, e.PLANT_EVENTS, e.CONTROLLER_EVENTS,
                           e.BOUNDARY_EVENTS, e.DETECTOR_EVENTS, e.MONITOR_EVENTS),
@@ -302,7 +306,7 @@ def test_blueprint_shows_every_logged_entity_in_a_view_of_the_right_kind():
             assert any(isinstance(view, kind) and shown_by(view, f"/{path}")
                        for view in all_views), (kind.__name__, path)
     names = [str(view.name) for view in all_views]
-    assert len(names) == len(set(names)) == 12  # 6 time series, 5 plots, the events
+    assert len(names) == len(set(names)) == 13  # 6 time series, 6 plots, the events
 
 
 def test_boundary_jobs_report_results_and_errors_without_raising():

@@ -88,6 +88,33 @@ DAMAGE_UNIDENTIFIABLE = "damage/unidentifiable"  # bar chart: the others
 DAMAGE_BEST = "damage/best"  # bar chart: one bar at the best estimate
 
 
+DAMAGE_MAP = "damage_map"  # the fused map along the panel (views/damage_map.py)
+
+
+DAMAGE_MAP_STATIONS = "damage_map/stations"
+
+
+DAMAGE_MAP_REGIONS = "damage_map/identifiable_regions"
+
+
+DAMAGE_MAP_ESTIMATE = "damage_map/estimate"
+
+
+DAMAGE_MAP_ERROR_BARS = "damage_map/estimate/error_bars"
+
+
+DAMAGE_MAP_FOUND = "damage_map/found"
+
+
+DAMAGE_MAP_FOUND_BARS = "damage_map/found/error_bars"
+
+
+DAMAGE_MAP_TRUTH = "damage_map/truth"
+
+
+DAMAGE_MAP_TRUTH_MARKS = "damage_map/truth/marks"
+
+
 EVENTS = "events"
 
 
@@ -182,13 +209,17 @@ class DisplayScales:
         subcritical jump amplitude ~0.12 of NOTES.md spans about half the length).
     amplitude : float
         Amplitude along the boundary (Fig. 15): amplitude is drawn times this against b.
+    damage_map : float
+        Damage map: the level is drawn times this against x in [0, 1] (2.5: the
+        issue's levels of 5-30 % span up to three quarters of the length).
     """
 
     b: float = 10.0
     velocity: float = 1.0 / FLUTTER_FREQUENCY
     deflection: float = 4.0
     amplitude: float = 100.0
+    damage_map: float = 2.5
 
     def __post_init__(self):
-        for name in ("b", "velocity", "deflection", "amplitude"):
+        for name in ("b", "velocity", "deflection", "amplitude", "damage_map"):
             require_positive(f"{name} display scale", getattr(self, name))

@@ -8,7 +8,8 @@ The views follow the paper's figures: the (a, b) plane with the predicted
 healthy Hopf boundary, the measured points with their intervals and the
 fitted damaged boundary (Figs. 13, 14); the limit cycle, w against dw/dtau at
 the sensor (Figs. 11, 16); the limit-cycle amplitude along the boundary
-(Fig. 15); the deflection shape; the damage estimate along the panel; time
+(Fig. 15); the deflection shape; the damage estimate along the panel and the
+fused multi-station damage map (:mod:`.damage_map`); time
 series of w, w', force, gains, growth rate and frequencies; the events.
 
 High-rate signals (the plant's trace, or sensor samples and actuator
@@ -37,6 +38,7 @@ import rerun as rr
 
 from .axes import PlotAxes
 from .buffers import ColumnBatch, PhasePortrait, ProblemLog, SimClock, common_length
+from .damage_map import DamageMapSnapshot, describe, log_damage_map
 from .entities import (
     AB_PLANE,
     AMPLITUDE,
@@ -47,6 +49,7 @@ from .entities import (
     CONTROLLER_EVENTS,
     DAMAGE_BEST,
     DAMAGE_LEVELS,
+    DAMAGE_MAP,
     DAMAGE_UNIDENTIFIABLE,
     DAMAGED_BOUNDARY,
     DAMAGED_COLOR,
@@ -214,7 +217,8 @@ class MonitorViews:
         self.axes = {AB_PLANE: PlotAxes(AB_PLANE, "a", "b"),
                      PHASE_PORTRAIT: PlotAxes(PHASE_PORTRAIT, "w", "dw/dtau"),
                      AMPLITUDE: PlotAxes(AMPLITUDE, "b", "amplitude"),
-                     PANEL: PlotAxes(PANEL, "x", "w")}
+                     PANEL: PlotAxes(PANEL, "x", "w"),
+                     DAMAGE_MAP: PlotAxes(DAMAGE_MAP, "x", "damage level")}
         self.axes[PANEL].include([(0.0, 0.0), (1.0, 0.0)])  # the panel spans x in [0, 1]
         log_styles(recording, scales)
 
@@ -453,6 +457,14 @@ class MonitorViews:
                    f"{_fmt(estimate.best_level_std, '.2g')} at x = "
                    f"{_fmt(estimate.best_location, '.3g')} +- "
                    f"{_fmt(estimate.best_location_std, '.2g')}", level, t=t)
+
+    def damage_map(self, t: float, snapshot: DamageMapSnapshot) -> None:
+        """The detector's map along the panel at time ``t`` (:mod:`.damage_map`), one event."""
+        self._at(t)
+        log_damage_map(self.recording, snapshot, axes=self.axes[DAMAGE_MAP],
+                       problems=self.problems)
+        level = rr.TextLogLevel.WARN if snapshot.damages else rr.TextLogLevel.INFO
+        self.event(DETECTOR_EVENTS, describe(snapshot), level, t=t)
 
     def predicted_boundary(self, points: Sequence[tuple[float, float]], description: str
                            ) -> None:

@@ -15,6 +15,7 @@ from .entities import (
     BRACKET_LOWER,
     BRACKET_UPPER,
     DAMAGE,
+    DAMAGE_MAP,
     DISPLACEMENT,
     EVENTS,
     FORCE,
@@ -81,7 +82,7 @@ class SinkConfig:
 
 def blueprint() -> rrb.Blueprint:
     """The default layout: time series left, (a, b) plane and limit cycle centre,
-    panel, damage and events right."""
+    panel, damage map, damage estimate and events right."""
     def plot(name: str, root: str) -> rrb.Spatial2DView:
         # origin "/" so that the y-flipping transform on ``root`` applies.
         return rrb.Spatial2DView(name=name, origin="/", contents=f"/{root}/**")
@@ -114,6 +115,8 @@ def blueprint() -> rrb.Blueprint:
             ),
             rrb.Vertical(
                 plot("panel deflection w(x)", PANEL),
+                plot("damage map along x: stations (white), level +- sd (blue: identifiable, "
+                     "band), found (red), truth (green)", DAMAGE_MAP),
                 rrb.BarChartView(name="damage estimate 1 - S_r along x (blue: identifiable, "
                                  "red: best)", origin=f"/{DAMAGE}",
                                  plot_legend=rrb.PlotLegend(visible=False)),
@@ -203,5 +206,6 @@ def log_styles(recording: rr.RecordingStream, scales: DisplayScales) -> None:
                       rr.SeriesLines(names=f"frequency {index + 1} (rad/tau)",
                                      colors=[PALETTE[index]]), static=True)
     for root, stretch in ((AB_PLANE, scales.b), (PHASE_PORTRAIT, scales.velocity),
-                          (AMPLITUDE, scales.amplitude), (PANEL, scales.deflection)):
+                          (AMPLITUDE, scales.amplitude), (PANEL, scales.deflection),
+                          (DAMAGE_MAP, scales.damage_map)):
         recording.log(root, rr.Transform3D(scale=[1.0, -stretch, 1.0]), static=True)
