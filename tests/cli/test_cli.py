@@ -268,11 +268,36 @@ def test_paper_table_against_the_paper(paper_quick):
 
 def test_paper_writes_every_figure(paper_quick):
     figures = paper_quick["figures"]
-    assert set(figures) == {"fig3", "fig4", "fig5", "fig8", "fig13", "fig14"}
+    assert set(figures) == {"fig3", "fig4", "fig5", "fig8", "fig13", "fig14", "fig15", "fig16"}
     for path in figures.values():
         with open(path, "rb") as handle:
             head = handle.read(8)
             assert head == PNG_SIGNATURE and len(head + handle.read()) > 10_000
+
+
+def test_paper_figures_15_and_16_show_the_cycles_the_text_describes(paper_quick):
+    cycles = paper_quick["limit_cycles"]
+    assert set(cycles) == {"healthy", "quarter10", "mid10", "both10"}
+    rows = {r["key"]: r["value"] for r in paper_quick["rows"]}
+    healthy = cycles["healthy"]
+    assert healthy["b"] == [-8.0, -4.0, 0.0, 4.0, 8.0]
+    # the saturated design: |f| <= 30 at |a| ~ 470 bounds |w| near 30 / 470 (criticality)
+    assert all(0.05 < amplitude < 0.08 for amplitude in healthy["amplitude"])
+    # each point is 1 % past its own curve's Hopf point (Fig. 14's curves)
+    curve = paper_quick["panel_curves"]["mid10"]
+    for b, a in zip(cycles["mid10"]["b"], cycles["mid10"]["a"], strict=True):
+        assert a == pytest.approx(np.interp(b, curve["b"], curve["a"]), rel=1e-6)
+    # 10 % at x = 1/2 moves a by ~10 %; the saturated force then holds a cycle ~10 % larger,
+    # and x = 1/4 (off the node) changes it by well under 1 % (issue 15: ~0.3 %)
+    assert 8.0 < rows["mid10_amplitude_change"] < 13.0
+    assert 0.0 < rows["quarter10_amplitude_change"] < 1.0
+    # Fig. 16: one closed cycle per scenario, w up to the amplitude, dw/dtau ~ omega w
+    for name, record in cycles.items():
+        w, dw = np.array(record["portrait"]["w"]), np.array(record["portrait"]["dw"])
+        amplitude = record["amplitude"][record["b"].index(0.0)]
+        assert np.abs(w).max() == pytest.approx(amplitude, rel=2e-3), name
+        assert 25.0 < np.abs(dw).max() / amplitude < 45.0, name   # omega ~ 32
+        assert np.hypot(w[-1] - w[0], (dw[-1] - dw[0]) / 32.0) < 0.1 * amplitude, name
 
 
 # -- bad input -----------------------------------------------------------------------

@@ -7,7 +7,11 @@ healthy Hopf point at b = 0, the relative shifts of that point for 10 % and
 in-vacuo modal frequency, and the point of the sampled loop at the default
 h. 2-DOF (Section 2.2): the (a, b) = (-3, 1) Hopf point and the Monte Carlo
 reconstruction of k1 = k2 = 0.9 from 10,000 noisy sets, beside its
-Cramer-Rao bound. Writes Figs. 3, 4, 5, 8, 13 and 14 as PNG files.
+Cramer-Rao bound. The limit cycle 1 % of |a| past the continuous Hopf points
+(the sweep's confirmation offset) under the default nonlinear design: its
+amplitude along the boundary (Fig. 15) and its phase portrait at b = 0
+(Fig. 16), healthy and damaged. Writes Figs. 3, 4, 5, 8, 13, 14, 15 and 16 as
+PNG files.
 """
 from __future__ import annotations
 
@@ -18,11 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from ..core.analysis.boundary import continue_boundary, hopf_point
+from ..core.analysis.limit_cycle import cycle_past
 from ..core.analysis.stability import SampledLoop
 from ..core.identification import PAPER_SIGMA_A, PAPER_TRUE_K, monte_carlo_two_dof
 from ..core.models.panel import PanelModel, PanelParameters, section_damage
 from ..core.models.two_dof import TwoDofParameters, hopf_a_and_sensitivity, hopf_boundary_a
-from ..core.validation import ParameterError
+from ..core.validation import ConvergenceError, ParameterError
 from ._common import DEFAULT_PERIOD, add_json_argument, dump_json, format_table
 
 #: Panel scenarios: name -> (label, ((location, level), ...)); one section each.
@@ -36,6 +41,12 @@ PANEL_SCENARIOS = {
 #: Scenarios of Figs. 13 (levels at x = 1/2) and 14 (locations).
 FIGURE_13 = ("healthy", "mid10", "mid20")
 FIGURE_14 = ("healthy", "quarter10", "mid10", "both10")
+#: Scenarios of Figs. 15 and 16: those of Fig. 14, as in the paper.
+FIGURE_15 = FIGURE_14
+#: Fig. 15 simulates the cycle at the boundary points whose b is a multiple of
+#: this (full: 11 of the 41 b values; --quick: 5 of the 11); b = 0 is Fig. 16's.
+CYCLE_B_STEP = 2.0
+QUICK_CYCLE_B_STEP = 4.0
 #: b range of the panel figures: the first-instability Hopf curve is smooth here
 #: (it turns back near b = 17).
 PANEL_B_RANGE = (-10.0, 10.0)
@@ -56,7 +67,8 @@ PAPER_TWO_DOF_POINT = (-3.0, 1.0)
 FIGURE_FILES = {"fig3": "fig03_two_dof_loci.png", "fig4": "fig04_k1_damage.png",
                 "fig5": "fig05_k1_k2_damage.png", "fig8": "fig08_noisy_points.png",
                 "fig13": "fig13_panel_damage_levels.png",
-                "fig14": "fig14_panel_damage_locations.png"}
+                "fig14": "fig14_panel_damage_locations.png",
+                "fig15": "fig15_cycle_amplitude.png", "fig16": "fig16_phase_portraits.png"}
 
 
 def register(subparsers) -> None:
@@ -85,8 +97,8 @@ def _row(key, quantity, value, paper, note=""):
     return {"key": key, "quantity": quantity, "value": value, "paper": paper, "note": note}
 
 
-def panel_results(curve_points: int) -> tuple[list[dict], dict]:
-    """Table rows of the panel and the boundary curves ``name -> (a, b)``."""
+def panel_results(curve_points: int) -> tuple[list[dict], dict, dict]:
+    """Table rows of the panel, the boundary curves ``name -> (a, b)`` and their points."""
     plants = {name: panel_plant(name) for name in PANEL_SCENARIOS}
     points = {name: hopf_point(plant, 0.0) for name, plant in plants.items()}
     healthy = points["healthy"]
@@ -116,11 +128,66 @@ def panel_results(curve_points: int) -> tuple[list[dict], dict]:
              f"{relative_change(sampled.a, healthy.a):.2f} % from the continuous loop"),
     ]
     b_values = np.linspace(*PANEL_B_RANGE, curve_points)
-    curves = {}
+    curves, boundary_points = {}, {}
     for name in dict.fromkeys(FIGURE_13 + FIGURE_14):
         curve = continue_boundary(plants[name], b_values=b_values)
         curves[name] = (np.array([p.a for p in curve]), np.array([p.b for p in curve]))
-    return rows, curves
+        boundary_points[name] = curve
+    return rows, curves, boundary_points
+
+
+def cycle_results(boundary_points: dict, b_step: float) -> dict:
+    """The limit cycle past the Hopf points of Figs. 15 and 16 (default nonlinear design).
+
+    Returns
+    -------
+    dict
+        ``name -> {"b", "a", "amplitude", "frequency": lists over the points
+        whose b is a multiple of b_step, "portrait": {"w", "dw"} at b = 0}``;
+        a point without a settled cycle has NaN amplitude and frequency.
+    """
+    out = {}
+    for name in FIGURE_15:
+        plant = panel_plant(name)
+        record = {"b": [], "a": [], "amplitude": [], "frequency": [], "portrait": None}
+        for point in boundary_points[name]:
+            if abs(point.b / b_step - round(point.b / b_step)) > 1e-9:
+                continue
+            try:
+                cycle = cycle_past(plant, point)
+                amplitude, frequency = ((cycle.amplitude, cycle.frequency) if cycle.settled
+                                        else (math.nan, math.nan))
+            except ConvergenceError:
+                amplitude = frequency = math.nan
+                cycle = None
+            for key, value in (("b", point.b), ("a", point.a), ("amplitude", amplitude),
+                               ("frequency", frequency)):
+                record[key].append(value)
+            if point.b == 0.0 and cycle is not None:
+                record["portrait"] = {"w": cycle.displacement.tolist(),
+                                      "dw": cycle.velocity.tolist()}
+        out[name] = record
+    return out
+
+
+def cycle_rows(cycles: dict) -> list[dict]:
+    """Table rows of the cycles at b = 0: the healthy amplitude and frequency, the changes."""
+    at_zero = {name: dict(zip(("amplitude", "frequency"), next(
+        ((amp, freq) for b, amp, freq in zip(c["b"], c["amplitude"], c["frequency"],
+                                             strict=True) if b == 0.0),
+        (math.nan, math.nan)), strict=True)) for name, c in cycles.items()}
+    healthy = at_zero["healthy"]
+    rows = [_row("healthy_cycle_amplitude", "panel: limit-cycle amplitude max|w(1/2)|, b = 0, "
+                 "1 % past the point (default design)", healthy["amplitude"], None,
+                 "saturation |f| <= 30 bounds it"),
+            _row("healthy_cycle_frequency", "panel: limit-cycle frequency there (rad/tau)",
+                 healthy["frequency"], None, "above the onset's: the stretching stiffens")]
+    for name in FIGURE_15[1:]:
+        rows.append(_row(f"{name}_amplitude_change", f"panel: amplitude change at b = 0, "
+                         f"{PANEL_SCENARIOS[name][0].replace('$', '')} (%)",
+                         100.0 * (at_zero[name]["amplitude"] / healthy["amplitude"] - 1.0),
+                         None, "paper: changes dramatically"))
+    return rows
 
 
 def two_dof_results() -> tuple[list[dict], dict, dict]:
@@ -149,8 +216,9 @@ def two_dof_results() -> tuple[list[dict], dict, dict]:
     return rows, record, points
 
 
-def write_figures(output_dir: Path, curves: dict, noisy_points: dict) -> dict[str, str]:
-    """Figs. 3, 4, 5, 8, 13, 14 into ``output_dir``; returns ``key -> path``."""
+def write_figures(output_dir: Path, curves: dict, noisy_points: dict,
+                  cycles: dict) -> dict[str, str]:
+    """Figs. 3, 4, 5, 8, 13-16 into ``output_dir``; returns ``key -> path``."""
     from ..views import figures
 
     out = {key: output_dir / name for key, name in FIGURE_FILES.items()}
@@ -162,22 +230,30 @@ def write_figures(output_dir: Path, curves: dict, noisy_points: dict) -> dict[st
                                                              k2=PAPER_TRUE_K[1]))
     figures.figure_13(out["fig13"], [(n, PANEL_SCENARIOS[n][0], *curves[n]) for n in FIGURE_13])
     figures.figure_14(out["fig14"], [(n, PANEL_SCENARIOS[n][0], *curves[n]) for n in FIGURE_14])
+    labelled = [(n, PANEL_SCENARIOS[n][0], cycles[n]) for n in FIGURE_15]
+    figures.figure_15(out["fig15"], [(n, label, c["b"], c["amplitude"])
+                                     for n, label, c in labelled])
+    figures.figure_16(out["fig16"], [(n, label, c["portrait"]["w"], c["portrait"]["dw"])
+                                     for n, label, c in labelled if c["portrait"]])
     return {key: str(path) for key, path in out.items()}
 
 
 def reproduce(output_dir: Path, *, quick: bool = False) -> dict:
     """Everything ``bifmorph paper`` reports, as a JSON-ready dict."""
     start = time.perf_counter()
-    panel_rows, curves = panel_results(QUICK_CURVE_POINTS if quick else PANEL_CURVE_POINTS)
+    panel_rows, curves, boundary_points = panel_results(
+        QUICK_CURVE_POINTS if quick else PANEL_CURVE_POINTS)
+    cycles = cycle_results(boundary_points, QUICK_CYCLE_B_STEP if quick else CYCLE_B_STEP)
     two_dof_rows, monte_carlo, noisy_points = two_dof_results()
     try:
-        figure_paths = write_figures(output_dir, curves, noisy_points)
+        figure_paths = write_figures(output_dir, curves, noisy_points, cycles)
     except OSError as error:
         raise ParameterError(f"--output-dir {str(output_dir)!r}: {error}") from None
-    return {"rows": panel_rows + two_dof_rows, "monte_carlo": monte_carlo,
+    return {"rows": panel_rows + cycle_rows(cycles) + two_dof_rows, "monte_carlo": monte_carlo,
             "sigma_a": PAPER_SIGMA_A, "figures": figure_paths,
             "panel_curves": {n: {"a": a.tolist(), "b": b.tolist()} for n, (a, b) in
                              curves.items()},
+            "limit_cycles": cycles,
             "quick": quick, "elapsed_s": time.perf_counter() - start}
 
 

@@ -7,7 +7,9 @@
 - Fig. 8: the exact healthy and damaged (k1 = k2 = 0.9) Hopf boundaries with
   the mean and standard deviation of the noisy points;
 - Figs. 13 and 14: panel Hopf boundaries (continuation) for damage levels at
-  x = 1/2 and for damage locations.
+  x = 1/2 and for damage locations;
+- Figs. 15 and 16: the limit cycle past those boundaries under the nonlinear
+  design: its amplitude along the boundary and its phase portrait at b = 0.
 
 Conventions: ``a`` (the gain on the first output) on the horizontal axis and
 ``b`` on the vertical one, as the paper describes Fig. 3 ("the left region"
@@ -188,3 +190,42 @@ def figure_13(path: Path, curves) -> Path:
 def figure_14(path: Path, curves) -> Path:
     """Fig. 14: panel Hopf boundaries, healthy and damage locations."""
     return _panel_figure(path, curves, "Fig. 14: panel Hopf boundaries, damage locations")
+
+
+def _scenario_plot(ax, scenario: str, x, y, label: str, *, markers: bool) -> None:
+    colour, style, marker = PANEL_STYLES[scenario]
+    ax.plot(x, y, linestyle=style, color=colour, marker=marker if markers else None,
+            markerfacecolor="none", label=label)
+
+
+def figure_15(path: Path, series) -> Path:
+    """Fig. 15: limit-cycle amplitude at the sensor along the boundary, per scenario.
+
+    ``series``: ``(scenario, label, b, amplitude)`` with scenario a key of
+    :data:`PANEL_STYLES` (NaN amplitudes, no settled cycle, leave gaps).
+    """
+    fig, ax = plt.subplots(figsize=FIGSIZE)
+    for scenario, label, b, amplitude in series:
+        _scenario_plot(ax, scenario, b, amplitude, label, markers=True)
+    ax.set_xlabel(PANEL_B_LABEL)
+    ax.set_ylabel(r"limit-cycle amplitude $\max |w(x_s)|$")
+    ax.grid(True, alpha=0.3)
+    ax.set_title("Fig. 15: limit-cycle amplitude 1 % past the Hopf boundary")
+    ax.legend(loc="best", fontsize="small")
+    return _save(fig, path)
+
+
+def figure_16(path: Path, portraits) -> Path:
+    """Fig. 16: limit cycles in the (w, dw/dtau) plane at the sensor at b = 0, per scenario.
+
+    ``portraits``: ``(scenario, label, w, dw)`` over one period.
+    """
+    fig, ax = plt.subplots(figsize=FIGSIZE)
+    for scenario, label, w, dw in portraits:
+        _scenario_plot(ax, scenario, w, dw, label, markers=False)
+    ax.set_xlabel(r"$w(x_s)$")
+    ax.set_ylabel(r"$dw/d\tau\,(x_s)$")
+    ax.grid(True, alpha=0.3)
+    ax.set_title("Fig. 16: limit cycles at $b = 0$, 1 % past the Hopf point")
+    ax.legend(loc="upper right", fontsize="small")
+    return _save(fig, path)
