@@ -18,6 +18,8 @@ set(msg_files
   "msg/BoundaryPoint.msg"
   "msg/DamageRegion.msg"
   "msg/DamageEstimate.msg"
+  "msg/FoundDamage.msg"
+  "msg/DamageMap.msg"
 )
 
 set(srv_files

@@ -49,6 +49,12 @@ MESSAGE_FIELDS = {
                        'best_location_std', 'best_level', 'best_level_std', 'identifiable_set',
                        'damage_detected', 'low_confidence', 'residual', 'points_used',
                        'boundary_shift', 'summary'],
+    'FoundDamage': ['location', 'location_std', 'level', 'level_std', 'consistent_locations'],
+    'DamageMap': ['header', 'status', 'reason', 'scenario', 'locations', 'levels', 'level_std',
+                  'identifiable', 'identifiable_level_std', 'damages', 'damage_detected',
+                  'stations', 'points_used', 'chi2', 'dof', 'fit_probability',
+                  'selection_damages', 'selection_chi2', 'low_confidence', 'residual',
+                  'summary'],
 }
 
 #: (request fields, response fields) of every service.
@@ -72,6 +78,7 @@ CONSTANTS = {
     'BoundaryPoint': {'KIND_HOPF': 0, 'KIND_PITCHFORK': 1, 'KIND_FOLD': 2},
     'DamageEstimate': {'METHOD_MODEL_BASED': 0, 'METHOD_MODEL_LESS': 1, 'STATUS_OK': 0,
                        'STATUS_FAILED': 1},
+    'DamageMap': {'STATUS_OK': 0, 'STATUS_FAILED': 1},
     'LoopLease': {'UNLIMITED': 2 ** 64 - 1},
 }
 
@@ -129,7 +136,7 @@ def test_every_interface_file_is_covered():
 def test_message_fields(name):
     fields = list(message_type(name).get_fields_and_field_types())
     assert fields == MESSAGE_FIELDS[name]
-    if name != 'DamageRegion':  # embedded in SetDamageScenario, so no header
+    if name not in ('DamageRegion', 'FoundDamage'):  # embedded in other types: no header
         assert message_type(name).get_fields_and_field_types()['header'] == 'std_msgs/Header'
 
 

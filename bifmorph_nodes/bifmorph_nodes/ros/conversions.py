@@ -6,16 +6,22 @@ and reused by every node that reads or writes the same type.
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 from bifmorph_msgs.msg import BoundaryPoint as BoundaryPointMsg
 from bifmorph_msgs.msg import DamageEstimate as DamageEstimateMsg
+from bifmorph_msgs.msg import DamageMap as DamageMapMsg
 from bifmorph_msgs.msg import DamageRegion as DamageRegionMsg
 from bifmorph_msgs.msg import FeedbackGains
+from bifmorph_msgs.msg import FoundDamage as FoundDamageMsg
 
 from ..core.identification import METHOD_MODEL_LESS
+from ..core.identification.damage_map import DamageMapResult, FoundDamage
+from ..core.identification.station_predictions import StationObservation, station_observations
 from ..core.loop.controller import PAPER_STATION, SAMPLE_STATION, ForceCommand
 from ..core.loop.feedback import FeedbackLaw
 from ..core.models.panel import DamageRegion
+from ..core.validation import ParameterError
 from .wire import COMMAND
 
 
@@ -74,6 +80,30 @@ def damage_regions_to_msgs(regions) -> list[DamageRegionMsg]:
 #: ``BoundaryPoint.kind`` of each boundary kind the core names.
 BOUNDARY_KINDS = {"hopf": BoundaryPointMsg.KIND_HOPF, "pitchfork": BoundaryPointMsg.KIND_PITCHFORK,
                   "fold": BoundaryPointMsg.KIND_FOLD}
+#: The core's name of each ``BoundaryPoint.kind``.
+BOUNDARY_KIND_NAMES = {value: name for name, value in BOUNDARY_KINDS.items()}
+
+
+def station_observation_from_msg(msg: BoundaryPointMsg, name: str = "point"
+                                 ) -> StationObservation:
+    """The damage map's observation of a ``BoundaryPoint`` message (validated).
+
+    The core's rule for the bracket (:func:`core.identification.as_observations`);
+    the station is ``station_position`` (0.5 in messages recorded before stations).
+
+    Raises
+    ------
+    ParameterError
+        For a point the core refuses, or a kind the map does not fit (a fold).
+    """
+    kind = BOUNDARY_KIND_NAMES.get(msg.kind)
+    if kind is None:
+        raise ParameterError(f"{name}: kind {msg.kind} is not a BoundaryPoint kind (allowed: "
+                             f"{sorted(BOUNDARY_KIND_NAMES)})")
+    view = SimpleNamespace(a=msg.a, b=msg.b, a_lower=msg.a_lower, a_upper=msg.a_upper,
+                           confidence_level=msg.confidence_level, confirmed=msg.confirmed,
+                           station=msg.station_position, kind=kind)
+    return station_observations([view], name)[0]
 
 
 def measured_point_to_msg(point, *, index: int, scenario: str, control_period: float,
@@ -97,16 +127,21 @@ def _method_to_msg(method: str) -> int:
             else DamageEstimateMsg.METHOD_MODEL_BASED)
 
 
+def _set_level_map(msg, result) -> None:
+    """The per-candidate arrays an estimate and a damage map share."""
+    msg.locations = [float(x) for x in result.locations]
+    msg.levels = [float(x) for x in result.levels]
+    msg.level_std = [float(x) for x in result.level_std]
+    msg.identifiable = [bool(x) for x in result.identifiable]
+
+
 def estimate_to_msg(result, *, scenario: str, msg: DamageEstimateMsg | None = None
                     ) -> DamageEstimateMsg:
     """A ``DamageEstimate`` message for a :class:`core.identification.DamageEstimateResult`."""
     msg = msg if msg is not None else DamageEstimateMsg()
     msg.method = _method_to_msg(result.method)
     msg.scenario = scenario
-    msg.locations = [float(x) for x in result.locations]
-    msg.levels = [float(x) for x in result.levels]
-    msg.level_std = [float(x) for x in result.level_std]
-    msg.identifiable = [bool(x) for x in result.identifiable]
+    _set_level_map(msg, result)
     msg.best_location = float(result.best_location)
     msg.best_location_std = float(result.best_location_std)
     msg.best_level = float(result.best_level)
@@ -137,3 +172,72 @@ def failed_estimate_msg(method: str, reason: str, *, scenario: str, points_used:
         best_location=nan, best_location_std=nan, best_level=nan, best_level_std=nan,
         damage_detected=False, low_confidence=True, residual=nan, points_used=int(points_used),
         boundary_shift=nan, summary=f"{method} estimate failed: {reason}")
+
+
+def damage_map_to_msg(result: DamageMapResult, *, scenario: str,
+                      msg: DamageMapMsg | None = None) -> DamageMapMsg:
+    """A ``DamageMap`` message for a :class:`core.identification.damage_map.DamageMapResult`
+    (header left to the caller)."""
+    msg = msg if msg is not None else DamageMapMsg()
+    msg.status = DamageMapMsg.STATUS_OK
+    msg.reason = ""
+    msg.scenario = scenario
+    _set_level_map(msg, result)
+    msg.identifiable_level_std = float(result.identifiable_level_std)
+    msg.damages = [FoundDamageMsg(
+        location=float(d.location), location_std=float(d.location_std), level=float(d.level),
+        level_std=float(d.level_std),
+        consistent_locations=[float(x) for x in d.consistent_locations])
+        for d in result.damages]
+    msg.damage_detected = bool(result.damage_detected)
+    msg.stations = [float(x) for x in result.stations]
+    msg.points_used = int(result.points_used)
+    msg.chi2 = float(result.chi2)
+    msg.dof = int(result.dof)
+    msg.fit_probability = float(result.fit_probability)
+    msg.selection_damages = [int(k) for k, _ in result.selection]
+    msg.selection_chi2 = [float(c) for _, c in result.selection]
+    msg.low_confidence = bool(result.low_confidence)
+    msg.residual = float(result.residual)
+    msg.summary = result.summary
+    return msg
+
+
+def damage_map_from_msg(msg: DamageMapMsg) -> DamageMapResult:
+    """The :class:`DamageMapResult` a ``STATUS_OK`` ``DamageMap`` message carries.
+
+    Raises
+    ------
+    ParameterError
+        For a ``STATUS_FAILED`` map (it carries no result).
+    """
+    if msg.status != DamageMapMsg.STATUS_OK:
+        raise ParameterError(f"DamageMap status {msg.status} carries no map (allowed: "
+                             f"STATUS_OK = {DamageMapMsg.STATUS_OK}): {msg.reason}")
+    return DamageMapResult(
+        locations=tuple(msg.locations), levels=tuple(msg.levels),
+        level_std=tuple(msg.level_std), identifiable=tuple(bool(x) for x in msg.identifiable),
+        identifiable_level_std=msg.identifiable_level_std,
+        damages=tuple(FoundDamage(
+            location=d.location, location_std=d.location_std, level=d.level,
+            level_std=d.level_std, consistent_locations=tuple(d.consistent_locations))
+            for d in msg.damages),
+        damage_detected=msg.damage_detected, stations=tuple(msg.stations),
+        points_used=msg.points_used, chi2=msg.chi2, dof=msg.dof,
+        fit_probability=msg.fit_probability,
+        selection=tuple(zip(msg.selection_damages, msg.selection_chi2, strict=True)),
+        low_confidence=msg.low_confidence, residual=msg.residual, summary=msg.summary)
+
+
+def failed_damage_map_msg(reason: str, *, scenario: str, points_used: int) -> DamageMapMsg:
+    """A ``STATUS_FAILED`` map: the fit failed on ``points_used`` points.
+
+    The numbers are NaN and the arrays empty (no map exists); ``reason`` and
+    the summary say why.
+    """
+    nan = math.nan
+    return DamageMapMsg(
+        status=DamageMapMsg.STATUS_FAILED, reason=reason, scenario=scenario,
+        identifiable_level_std=nan, damage_detected=False, points_used=int(points_used),
+        chi2=nan, dof=0, fit_probability=nan, low_confidence=True, residual=nan,
+        summary=f"damage map failed: {reason}")
