@@ -16,19 +16,37 @@ the core's rule, ``as_observations`` and ``flag_unconfirmed``); a malformed one
 is ignored with a warning. An estimator that fails publishes ``STATUS_FAILED``
 with the error as ``reason`` (the numbers NaN), and the detector goes on with
 the next point.
+
+Beside the estimate it publishes on ``detector/damage_map`` (transient-local,
+the latest map) the damage map of the whole panel (issue 15): the points of
+every station (``station_position``; old messages mean x = 1/2) and kind (Hopf
+or pitchfork; a fold is not used by the map) fused by one
+:class:`core.identification.damage_map.DamageMapper` per loop (its boundary
+model caches every solve). A map costs seconds to minutes (two loaded cores:
+m = 8, 12 points, 1-5 s; m = 80, 4 points, ~4 min), so it is made when the scheduler's plan is done
+(``scheduler/status`` ``PHASE_DONE`` and its ``points_found`` points held) and
+every ``map_every`` points (0: only at the plan's end): which maps are made
+depends on the points alone, never on timing. The fits run in order on one
+mapping thread, so the executor goes on taking points and estimating meanwhile
+(a fit in progress at shutdown is abandoned). A fit that fails publishes
+``STATUS_FAILED`` with the reason.
 """
 from __future__ import annotations
 
 import json
+import queue
+import threading
 import time
 import traceback
+from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from bifmorph_msgs.msg import BoundaryPoint, DamageEstimate
+from bifmorph_msgs.msg import BoundaryPoint, DamageEstimate, DamageMap, SchedulerStatus
 
 from ..bag.reader import BagError, open_bag
 from ..core.analysis.stability import SampledLoop
@@ -41,9 +59,17 @@ from ..core.identification import (
     compare_boundaries,
     flag_unconfirmed,
 )
+from ..core.identification.damage_map import MAX_DAMAGES, DamageMapper
+from ..core.identification.station_predictions import PanelBoundaryModel
 from ..core.validation import BifmorphError, ParameterError
 from ..ros import topics
-from ..ros.conversions import estimate_to_msg, failed_estimate_msg
+from ..ros.conversions import (
+    damage_map_to_msg,
+    estimate_to_msg,
+    failed_damage_map_msg,
+    failed_estimate_msg,
+    station_observation_from_msg,
+)
 from ..ros.node_main import run_node
 from ..ros.panel_parameters import panel_parameter_specs, panel_parameters
 from ..ros.parameters import ParameterSpec, ParameterTable
@@ -52,12 +78,24 @@ from ..ros.parameters import ParameterSpec, ParameterTable
 ESTIMATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The latest damage map stays available to late joiners, as the estimates.
+DAMAGE_MAP_QOS = topics.LATCHED_QOS
+#: Default ``map_every``: a map only when the plan is done. Measured on two loaded cores
+#: (load ~19): m = 80, 4 Hopf points of one station, 10 % found: 110 s of fit after
+#: 160 s of healthy predictions, CPU the lockstep loop of a running sweep would lose.
+MAP_EVERY = 0
+#: Numerics that fail without saying why (a fit that knows raises a BifmorphError).
+NUMERICAL_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
 
 PARAMETERS = (
     *panel_parameter_specs(),
     ParameterSpec("baseline_file", "", "measured healthy boundary: a bag with boundary/points, "
                   "or JSON points (a, b, a_lower, a_upper); empty: model-based only"),
-    ParameterSpec("min_points", 1, "points before the first estimate", low=1, high=1000),
+    ParameterSpec("min_points", 1, "points before the first estimate or map", low=1, high=1000),
+    ParameterSpec("map_every", MAP_EVERY, "points between damage maps (count); a map is also "
+                  "made when the scheduler's plan is done; 0: only then", low=0, high=1000),
+    ParameterSpec("map_max_damages", MAX_DAMAGES, "most simultaneous damages the damage map "
+                  "fits (count); 0: healthy map only", low=0, high=5),
 )
 
 
@@ -97,6 +135,38 @@ def load_baseline(path: str) -> tuple[BoundaryObservation, ...]:
         raise ParameterError(f"{error} (every point needs a, b, a_lower, a_upper)") from None
 
 
+@dataclass(frozen=True)
+class MapJob:
+    """One map to make: the settings and the points (messages and observations) it fuses."""
+
+    panel: object
+    max_damages: int
+    points: tuple
+    observations: tuple
+
+
+def control_period(points: list[BoundaryPoint]) -> float:
+    """The one control period of the points' loop.
+
+    Raises
+    ------
+    ParameterError
+        When the points come from loops with different periods.
+    """
+    periods = sorted({p.control_period for p in points})
+    if len(periods) > 1:
+        raise ParameterError(f"the boundary points come from loops with control periods "
+                             f"{periods}: one estimate needs one loop")
+    return periods[0]
+
+
+def points_loop(period: float) -> SampledLoop:
+    """The loop the points were measured on: the plant node's own map (trapezoidal steps,
+    its default one per sample), as the demo's predictions (the exact hold differs by
+    0.016 % at h = 0.001)."""
+    return SampledLoop(period, hold="integrator")
+
+
 class DetectorNode(Node):
     """Thin adapter over :mod:`core.identification`."""
 
@@ -106,9 +176,21 @@ class DetectorNode(Node):
         self._cfg = self._parameter_table.config
         self._points: dict[tuple, BoundaryPoint] = {}
         self._identifier: PanelDamageIdentifier | None = None
+        # the damage map: its observations (keys of _points), the points the scheduler's
+        # finished plan published, the points of the last map queued, the mapping thread
+        self._observations: dict = {}
+        self._plan_points: int | None = None
+        self._mapped = 0
+        self._map_jobs: queue.Queue = queue.Queue()
+        self._map_lock = threading.Lock()
+        self._map_stopping = False
         self._publisher = self.create_publisher(DamageEstimate, topics.ESTIMATE, ESTIMATE_QOS)
+        self._map_publisher = self.create_publisher(DamageMap, topics.DAMAGE_MAP, DAMAGE_MAP_QOS)
         self.create_subscription(BoundaryPoint, topics.BOUNDARY, self._on_point,
                                  topics.BOUNDARY_QOS)
+        self.create_subscription(SchedulerStatus, topics.SCHEDULER_STATUS, self._on_status,
+                                 topics.LATCHED_QOS)
+        threading.Thread(target=self._mapping_thread, name="damage_map", daemon=True).start()
         self.get_logger().info(
             f"detector ready: model-based on the m={self._cfg['sections']} panel"
             + (f", model-less against {len(self._cfg['baseline'])} baseline points"
@@ -118,6 +200,9 @@ class DetectorNode(Node):
         self._cfg = cfg
         self._identifier = None
         self._estimate()
+        if self._mapped:  # the map already shown is remade with the new settings
+            self._mapped = 0
+            self._map()
 
     def _on_point(self, msg: BoundaryPoint) -> None:
         key = (msg.scenario, msg.index, msg.b, msg.a)
@@ -133,19 +218,82 @@ class DetectorNode(Node):
         self._points[key] = msg
         self.get_logger().info(f"point {len(self._points)}: b = {msg.b:g}, a = {msg.a:.3f}")
         self._estimate()
+        try:
+            self._observations[key] = station_observation_from_msg(msg)
+        except ParameterError as error:
+            self.get_logger().warning(f"point not used by the damage map: {error}")
+            return
+        self._map_if_due()
+
+    def _on_status(self, msg: SchedulerStatus) -> None:
+        self._plan_points = msg.points_found if msg.phase == SchedulerStatus.PHASE_DONE else None
+        self._map_if_due()
 
     def _panel_identifier(self, points: list[BoundaryPoint]) -> PanelDamageIdentifier:
         """The identifier of the points' loop (one control period for all of them)."""
-        periods = sorted({p.control_period for p in points})
-        if len(periods) > 1:
-            raise ParameterError(f"the boundary points come from loops with control periods "
-                                 f"{periods}: one estimate needs one loop")
-        if self._identifier is None or self._identifier.loop.period != periods[0]:
-            # the plant node's own map (trapezoidal steps, its default one per sample), as the
-            # demo's predictions: the exact hold differs by 0.016 % at h = 0.001
-            self._identifier = PanelDamageIdentifier(
-                self._cfg["panel"], SampledLoop(periods[0], hold="integrator"))
+        period = control_period(points)
+        if self._identifier is None or self._identifier.loop.period != period:
+            self._identifier = PanelDamageIdentifier(self._cfg["panel"], points_loop(period))
         return self._identifier
+
+    def _map_if_due(self) -> None:
+        """Map when the plan's points are all in or ``map_every`` more arrived (not twice)."""
+        count = len(self._observations)
+        if count == self._mapped:
+            return
+        plan_done = self._plan_points is not None and len(self._points) >= self._plan_points
+        every = self._cfg["map_every"]
+        if plan_done or (every and count % every == 0):
+            self._map()
+
+    def _map(self) -> None:
+        """Queue a map of every map observation so far for the mapping thread."""
+        count = len(self._observations)
+        if count < self._cfg["min_points"]:
+            return
+        self._mapped = count
+        points = [self._points[key] for key in self._observations]
+        self._map_jobs.put(MapJob(self._cfg["panel"], self._cfg["map_max_damages"],
+                                  tuple(points), tuple(self._observations.values())))
+
+    def _mapping_thread(self) -> None:
+        """Fit the queued maps in order and publish each (or its failure)."""
+        mapper, mapper_key = None, None
+        while True:
+            job = self._map_jobs.get()
+            if job is None:
+                return
+            started = time.monotonic()
+            scenario, count = job.points[-1].scenario, len(job.observations)
+            try:
+                key = (control_period(job.points), job.panel, job.max_damages)
+                if key != mapper_key:  # one mapper per loop and panel, kept for its caches
+                    mapper_key, mapper = key, DamageMapper(
+                        PanelBoundaryModel(job.panel, points_loop(key[0])),
+                        max_damages=job.max_damages)
+                msg = damage_map_to_msg(mapper.fit(job.observations), scenario=scenario)
+            except BifmorphError as error:  # a fit that fails says so, and the detector goes on
+                msg = failed_damage_map_msg(str(error), scenario=scenario, points_used=count)
+            except NUMERICAL_ERRORS as error:
+                self.get_logger().error(traceback.format_exc())
+                msg = failed_damage_map_msg(f"{type(error).__name__}: {error}",
+                                            scenario=scenario, points_used=count)
+            with self._map_lock:  # the node is not being destroyed meanwhile
+                if self._map_stopping:
+                    return
+                msg.header.stamp = self.get_clock().now().to_msg()
+                self._map_publisher.publish(msg)
+                log = (self.get_logger().info if msg.status == DamageMap.STATUS_OK
+                       else self.get_logger().error)
+                log(f"[damage map] {msg.summary} ({count} points, "
+                    f"{time.monotonic() - started:.1f} s)")
+
+    def destroy_node(self):
+        """Stop the mapping thread (a fit in progress is abandoned), then the node."""
+        with self._map_lock:
+            self._map_stopping = True
+        self._map_jobs.put(None)
+        return super().destroy_node()
 
     def _estimate(self) -> None:
         """Publish every estimator's answer, or its failure (``STATUS_FAILED``, the reason)."""

@@ -20,6 +20,8 @@ TRACE = "plant/trace"
 SCHEDULER_STATUS = "scheduler/status"
 BOUNDARY = "boundary/points"
 ESTIMATE = "detector/estimate"
+#: The fused multiple-damage map of every station's points (DamageMap.msg).
+DAMAGE_MAP = "detector/damage_map"
 CLOCK = "/clock"
 
 START_SWEEP = "scheduler/start"
