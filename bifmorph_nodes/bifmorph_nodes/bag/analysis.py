@@ -3,7 +3,8 @@
 From the bag's messages (found by type, so any namespace works):
 
 1. the recorded ``BoundaryPoint`` and ``DamageEstimate`` messages (what the
-   live scheduler and detector published);
+   live scheduler and detector published), and the detector's latest
+   ``DamageMap`` when the bag holds one (shown, not re-run);
 2. a re-detection of the boundary from the raw record: the ``SensorSample``
    stream is cut into probes at every ``FeedbackGains`` message with a kick
    (one dwell each: from the first sample whose recorded command carries
@@ -35,6 +36,7 @@ SENSOR_TYPE = "bifmorph_msgs/msg/SensorSample"
 GAINS_TYPE = "bifmorph_msgs/msg/FeedbackGains"
 BOUNDARY_TYPE = "bifmorph_msgs/msg/BoundaryPoint"
 ESTIMATE_TYPE = "bifmorph_msgs/msg/DamageEstimate"
+MAP_TYPE = "bifmorph_msgs/msg/DamageMap"
 #: DamageEstimate.STATUS_OK / STATUS_FAILED (the bag is read without rclpy).
 STATUS_OK, STATUS_FAILED = 0, 1
 COMMAND_TYPE = "bifmorph_msgs/msg/ActuatorCommand"
@@ -217,6 +219,8 @@ class AnalysisResult:
     recorded_estimate: EstimateSummary | None
     redetected_estimate: EstimateSummary | None
     notes: tuple = field(default_factory=tuple)
+    #: The latest recorded damage map (:func:`map_summary`), None when the bag has none.
+    recorded_map: dict | None = None
 
     @property
     def points_agree(self) -> bool:
@@ -249,6 +253,7 @@ class AnalysisResult:
                                       if self.recorded_estimate else None),
                 "redetected_estimate": (asdict(self.redetected_estimate)
                                         if self.redetected_estimate else None),
+                "recorded_map": self.recorded_map,
                 "notes": list(self.notes)}
 
 
@@ -261,6 +266,7 @@ class _Record:
     answers: dict = field(default_factory=dict)   # step -> gains_sequence of its command
     points: dict = field(default_factory=dict)    # (scenario, b, index) -> message
     estimates: list = field(default_factory=list)
+    maps: list = field(default_factory=list)
 
 
 def _read(bag: Bag) -> _Record:
@@ -278,7 +284,19 @@ def _read(bag: Bag) -> _Record:
             record.points[(m.scenario, m.b, m.index)] = m
         elif message.type == ESTIMATE_TYPE:
             record.estimates.append(m)
+        elif message.type == MAP_TYPE:
+            record.maps.append(m)
     return record
+
+
+def map_summary(msg) -> dict:
+    """The fields of a ``DamageMap`` message ``bag analyze`` shows (plain values)."""
+    return {"failed": msg.status == STATUS_FAILED, "reason": msg.reason,
+            "scenario": msg.scenario, "stations": list(msg.stations),
+            "points_used": int(msg.points_used), "low_confidence": bool(msg.low_confidence),
+            "damages": [{"location": d.location, "location_std": d.location_std,
+                         "level": d.level, "level_std": d.level_std} for d in msg.damages],
+            "summary": msg.summary}
 
 
 # -- re-detection ----------------------------------------------------------------------
@@ -466,7 +484,8 @@ def analyze_bag(bag: Bag, *, settle: float | None = None,
         except (BifmorphError, ValueError) as error:
             notes.append(f"identification of the re-detected points failed: {error}")
     return AnalysisResult(tuple(comparisons), tuple(probes), recorded_estimate,
-                          redetected_estimate, tuple(notes))
+                          redetected_estimate, tuple(notes),
+                          map_summary(record.maps[-1]) if record.maps else None)
 
 
 def _fmt_point(point: Point | None) -> str:
@@ -504,6 +523,11 @@ def format_analysis(result: AnalysisResult) -> str:
                                         else f"NO (within {AGREEMENT_K:g} combined sigmas)"))
     lines += [f"  differs: {difference}" for difference in
               (agreement.differences if agreement else ())]
+    if result.recorded_map is not None:
+        recorded_map = result.recorded_map
+        lines.append("damage map recorded:  " + (
+            f"FAILED: {recorded_map['reason']}" if recorded_map["failed"] else
+            f"{recorded_map['summary']} ({recorded_map['points_used']} points)"))
     lines += [f"note: {note}" for note in result.notes]
     lines.append("consistent" if result.consistent else "INCONSISTENT: the recorded results "
                  "and the re-analysis disagree beyond their intervals")
