@@ -17,8 +17,10 @@ from conftest import rrd_rows, verify_rrd
 from bifmorph_msgs.msg import (
     BoundaryPoint,
     DamageEstimate,
+    DamageMap,
     DeflectionShape,
     FeedbackGains,
+    FoundDamage,
     PlantStatus,
     SchedulerStatus,
     SensorSample,
@@ -32,7 +34,7 @@ SAMPLES = 600
 TRACE_BATCH = 100  # samples per SensorTrace, as the plant's trace_batch
 #: What the monitor subscribes to (signals:=trace, the default).
 MONITOR_TOPICS = (topics.TRACE, topics.GAINS, topics.SCHEDULER_STATUS, topics.PLANT_STATUS,
-                  topics.SHAPE, topics.BOUNDARY, topics.ESTIMATE)
+                  topics.SHAPE, topics.BOUNDARY, topics.ESTIMATE, topics.DAMAGE_MAP)
 
 
 def stamp(msg, t: float):
@@ -56,6 +58,11 @@ def test_conversions_name_the_enumerations():
         method=DamageEstimate.METHOD_MODEL_LESS, locations=[0.5], identifiable=[True]))
     assert estimate.method == "model-less" and estimate.identifiable == (True,)
     assert monitor_node.stamp_seconds(stamp(SensorSample(), 12.25).header) == 12.25
+    snapshot = monitor_node.damage_map_from_msg(one_damage_map())
+    assert snapshot.stations == (0.25, 0.5, 0.75) and snapshot.scenario == "quarter"
+    (found,) = snapshot.damages
+    assert (found.location, found.level, found.location_std, found.level_std) == (
+        0.25, 0.1, 0.04, 0.005)
 
 
 def test_build_config_names_bad_parameters():
@@ -67,6 +74,16 @@ def test_build_config_names_bad_parameters():
                                  ("b_display_scale", 0.0, "b display scale")):
         with pytest.raises(ValueError, match=message):
             monitor_node.build_config({**values, name: value})
+
+
+def one_damage_map() -> DamageMap:
+    """A map of the m = 8 panel with 10 % found at x = 1/4."""
+    x = [k / 8 for k in range(1, 8)]
+    return DamageMap(locations=x, levels=[0.1 if v == 0.25 else 0.0 for v in x],
+                     level_std=[0.005] * 7, identifiable=[True] * 7,
+                     stations=[0.25, 0.5, 0.75], scenario="quarter", damage_detected=True,
+                     damages=[FoundDamage(location=0.25, location_std=0.04, level=0.1,
+                                          level_std=0.005, consistent_locations=[0.25])])
 
 
 def publish_stream(pubs) -> None:
@@ -103,6 +120,7 @@ def publish_stream(pubs) -> None:
         locations=[0.25, 0.5], levels=[0.0, 0.1, 0.2], level_std=[0.01], identifiable=[True],
         best_location=0.5, best_level=0.1, damage_detected=False, summary="mismatched"),
         SAMPLES * H))
+    pubs[topics.DAMAGE_MAP].publish(stamp(one_damage_map(), SAMPLES * H))
 
 
 class _Publisher:
@@ -116,7 +134,8 @@ class _Publisher:
                  (PlantStatus, topics.PLANT_STATUS, topics.LATCHED_QOS),
                  (DeflectionShape, topics.SHAPE, topics.MONITOR_QOS),
                  (BoundaryPoint, topics.BOUNDARY, topics.BOUNDARY_QOS),
-                 (DamageEstimate, topics.ESTIMATE, topics.LATCHED_QOS))
+                 (DamageEstimate, topics.ESTIMATE, topics.LATCHED_QOS),
+                 (DamageMap, topics.DAMAGE_MAP, topics.LATCHED_QOS))
         self.pubs = {topic: self.node.create_publisher(cls, topic, qos)
                      for cls, topic, qos in specs}
 
@@ -184,6 +203,7 @@ def test_monitor_process_writes_every_view_and_survives_malformed_input(
                               ("/ab_plane/intervals/mid10", "LineStrips2D"),
                               ("/amplitude/mid10", "Points2D"),
                               ("/damage/levels", "BarChart"), ("/damage/best", "BarChart"),
+                              ("/damage_map/found", "Points2D"),
                               ("/ab_plane/axes/x_ticks", "Points2D"),
                               ("/events/scheduler", "TextLog"), ("/events/plant", "TextLog"),
                               ("/events/controller", "TextLog"), ("/events/boundary", "TextLog"),

@@ -54,6 +54,7 @@ from bifmorph_msgs.msg import (
     ActuatorCommand,
     BoundaryPoint,
     DamageEstimate,
+    DamageMap,
     DeflectionShape,
     FeedbackGains,
     PlantStatus,
@@ -76,6 +77,7 @@ from ..ros.parameters import ParameterSpec, ParameterTable
 from ..ros.wire import COMMAND, SAMPLE
 from ..views.boundary_jobs import BoundaryJobs, BoundaryRequest
 from ..views.buffers import ProblemLog
+from ..views.damage_map import DamageMapSnapshot, MapDamage
 from ..views.entities import MONITOR_EVENTS, DisplayScales
 from ..views.monitor_views import (
     DamageSnapshot,
@@ -258,6 +260,18 @@ def estimate_from_msg(msg: DamageEstimate) -> DamageSnapshot:
         points_used=msg.points_used, summary=msg.summary)
 
 
+def damage_map_from_msg(msg: DamageMap) -> DamageMapSnapshot:
+    """What the damage-map view shows of a ``DamageMap`` (a failed one: no map, its name)."""
+    return DamageMapSnapshot(
+        locations=tuple(msg.locations), levels=tuple(msg.levels),
+        level_std=tuple(msg.level_std), identifiable=tuple(msg.identifiable),
+        stations=tuple(msg.stations),
+        damages=tuple(MapDamage(location=d.location, level=d.level,
+                                location_std=d.location_std, level_std=d.level_std)
+                      for d in msg.damages),
+        scenario=msg.scenario)
+
+
 def lower_priority(niceness: int) -> str:
     """Set the nice value of every thread of this process; returns an error or ''.
 
@@ -314,7 +328,8 @@ class MonitorNode(Node):
                 (PlantStatus, topics.PLANT_STATUS, self._on_plant, topics.MONITOR_QOS),
                 (DeflectionShape, topics.SHAPE, self._on_shape, topics.MONITOR_QOS),
                 (BoundaryPoint, topics.BOUNDARY, self._on_point, topics.BOUNDARY_QOS),
-                (DamageEstimate, topics.ESTIMATE, self._on_estimate, topics.MONITOR_QOS)):
+                (DamageEstimate, topics.ESTIMATE, self._on_estimate, topics.MONITOR_QOS),
+                (DamageMap, topics.DAMAGE_MAP, self._on_damage_map, topics.MONITOR_QOS)):
             self.create_subscription(msg_class, topic, self._guarded(topic, handler), qos)
 
         self._taps = None
@@ -478,6 +493,13 @@ class MonitorNode(Node):
     def _on_point(self, msg: BoundaryPoint) -> None:
         self.views.boundary_point(self.views.clock.from_stamp(stamp_seconds(msg.header)),
                                   point_from_msg(msg))
+
+    def _on_damage_map(self, msg: DamageMap) -> None:
+        if msg.status != DamageMap.STATUS_OK:
+            self.problems.note(topics.DAMAGE_MAP, "failed map", msg.reason)
+            return
+        t = self.views.clock.from_stamp(stamp_seconds(msg.header))
+        self.views.damage_map(t, damage_map_from_msg(msg))
 
     def _on_estimate(self, msg: DamageEstimate) -> None:
         t = self.views.clock.from_stamp(stamp_seconds(msg.header))
