@@ -104,6 +104,12 @@ def test_table_enters_exactly_where_the_shift_exceeds_k_sigma(sensitivities):
             assert row.ratio[feature] == pytest.approx(abs(row.shift[feature]) /
                                                        row.sigma[feature])
             assert row.enters[feature] == (row.ratio[feature] > 3.0)
+        # one point's Cramer-Rao bound on the level: sigma / |d feature / d level|
+        assert row.level_std["a"] == pytest.approx(row.sigma["a"] / abs(sens[0]))
+        entered = [f for f in FEATURES if row.enters[f]]
+        assert row.level_std["entered"] == pytest.approx(1.0 / math.sqrt(sum(
+            (sens[FEATURES.index(f)] / row.sigma[f]) ** 2 for f in entered)))
+        assert row.level_std["entered"] <= row.level_std["a"] * (1 + 1e-12)
     # on the station's node a and the frequency are far above their noise; the amplitude's
     # noise is what the sweep's 2 % rule reads during the jump's overshoot, above its band
     assert rows[1].enters["a"] and rows[1].enters["frequency"]

@@ -230,6 +230,13 @@ class FeatureRow:
         ``feature -> |shift| / sigma``.
     enters : dict
         ``feature -> feature_enters(shift, sigma, k)``.
+    level_std : dict
+        What the features add: the Cramer-Rao standard deviation of a
+        one-damage level here from this point, ``"a"`` alone and ``"entered"``
+        with every feature that enters (their errors taken as independent:
+        the frequency's shares ``d omega / d a sigma_a`` with ``a``, so this
+        is the most they add). ``level / ratio`` per feature, combined as
+        ``level / sqrt(sum ratio^2)``; inf where nothing enters.
     """
 
     location: float
@@ -237,6 +244,7 @@ class FeatureRow:
     sigma: dict
     ratio: dict
     enters: dict
+    level_std: dict
 
 
 def feature_sensitivities(locations, *, baseline: PanelParameters = PAPER_PANEL,
@@ -288,8 +296,10 @@ def feature_table(locations, *, baseline: PanelParameters = PAPER_PANEL, b: floa
     for x, row in zip(locations, sensitivities, strict=True):
         shift = {f: float(s * level) for f, s in zip(FEATURES, row, strict=True)}
         sigmas = {f: sigma.value(f) for f in FEATURES}
-        rows.append(FeatureRow(
-            float(x), shift, sigmas,
-            {f: abs(shift[f]) / sigmas[f] if sigmas[f] > 0 else math.inf for f in FEATURES},
-            {f: feature_enters(shift[f], sigmas[f], k) for f in FEATURES}))
+        ratio = {f: abs(shift[f]) / sigmas[f] if sigmas[f] > 0 else math.inf for f in FEATURES}
+        enters = {f: feature_enters(shift[f], sigmas[f], k) for f in FEATURES}
+        information = sum(ratio[f] ** 2 for f in FEATURES if enters[f])
+        level_std = {"a": level / ratio["a"] if ratio["a"] > 0 else math.inf,
+                     "entered": level / math.sqrt(information) if information else math.inf}
+        rows.append(FeatureRow(float(x), shift, sigmas, ratio, enters, level_std))
     return tuple(rows)
