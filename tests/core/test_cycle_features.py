@@ -98,21 +98,31 @@ def test_rule_at_its_threshold():
 def test_table_enters_exactly_where_the_shift_exceeds_k_sigma(sensitivities):
     rows = feature_table(LOCATIONS, baseline=BASELINE, level=LEVEL, loop=CONTINUOUS, k=3.0)
     healthy, table = sensitivities
+    noise = feature_noise(healthy)
+    slopes = {"a": 0.0, "amplitude": healthy.amplitude_slope,
+              "frequency": healthy.frequency_slope}
     for row, sens in zip(rows, table, strict=True):
         for feature, s in zip(FEATURES, sens, strict=True):
             assert row.shift[feature] == pytest.approx(s * LEVEL)
-            assert row.ratio[feature] == pytest.approx(abs(row.shift[feature]) /
-                                                       row.sigma[feature])
+            assert row.sigma[feature] == pytest.approx(noise.value(feature))
+            # beyond a: the change a's own shift does not explain, against the noise
+            # without a's bracket error (for a, a itself)
+            beyond = (s - slopes[feature] * sens[0]) * LEVEL
+            assert row.shift_beyond_a[feature] == pytest.approx(beyond)
+            assert row.sigma_beyond_a[feature] <= row.sigma[feature]
+            assert row.ratio[feature] == pytest.approx(abs(beyond) /
+                                                       row.sigma_beyond_a[feature])
             assert row.enters[feature] == (row.ratio[feature] > 3.0)
         # one point's Cramer-Rao bound on the level: sigma / |d feature / d level|
         assert row.level_std["a"] == pytest.approx(row.sigma["a"] / abs(sens[0]))
         entered = [f for f in FEATURES if row.enters[f]]
-        assert row.level_std["entered"] == pytest.approx(1.0 / math.sqrt(sum(
-            (sens[FEATURES.index(f)] / row.sigma[f]) ** 2 for f in entered)))
+        assert row.level_std["entered"] == pytest.approx(LEVEL / math.sqrt(sum(
+            row.ratio[f] ** 2 for f in entered)))
         assert row.level_std["entered"] <= row.level_std["a"] * (1 + 1e-12)
-    # on the station's node a and the frequency are far above their noise; the amplitude's
-    # noise is what the sweep's 2 % rule reads during the jump's overshoot, above its band
-    assert rows[1].enters["a"] and rows[1].enters["frequency"]
+    assert rows[0].sigma_beyond_a["frequency"] == FIT_FREQUENCY_ERROR
+    # on the station's node a is far above its noise; the amplitude's noise is what the
+    # sweep's 2 % rule reads during the jump's overshoot, above the rule's band
+    assert rows[1].enters["a"]
     assert rows[1].sigma["amplitude"] >= SWEEP_SETTLE_FRACTION / math.sqrt(3) * healthy.amplitude
 
 

@@ -24,6 +24,14 @@ point:
 - frequency: the modal fit's error (:data:`FIT_FREQUENCY_ERROR`) and
   ``d omega / d a`` times ``sigma_a`` (the sweep fits the frequency at the
   bracket's unstable end, somewhere within the bracket).
+
+Beyond ``a``: the ``sigma_a`` terms of amplitude and frequency are the
+bracket's error of ``a`` itself, and much of their change under damage is
+the change of ``a`` (both follow ``a`` along the healthy dependence
+``dF/da``). What a feature adds to ``a`` is its decorrelated part
+``F - (dF/da) a``: shift ``dF - (dF/da) da``, noise without the ``sigma_a``
+term, independent of ``a``'s error. The rule and the Cramer-Rao gain of
+:func:`feature_table` use that part (for ``a``, ``a`` itself).
 """
 from __future__ import annotations
 
@@ -165,11 +173,17 @@ def predict_features(params: PanelParameters, b: float = 0.0, *, loop=NODES_LOOP
 
 @dataclass(frozen=True)
 class FeatureNoise:
-    """Standard deviations of the three features of one point (see the module docstring)."""
+    """Standard deviations of the three features of one point (see the module docstring).
+
+    ``amplitude`` and ``frequency`` are those of the measured values;
+    ``beyond_a`` those of their parts independent of ``a`` (no ``sigma_a``
+    term; for ``a``, ``sigma_a``).
+    """
 
     a: float
     amplitude: float
     frequency: float
+    beyond_a: dict
 
     def value(self, feature: str) -> float:
         return getattr(self, feature)
@@ -199,9 +213,11 @@ def feature_noise(features: PanelFeatures, *, tolerance: float = DEFAULT_TOLERAN
     if not math.isfinite(reading):
         reading = math.inf  # the rule never reads a settled amplitude: no feature
     reading = max(reading, SWEEP_SETTLE_FRACTION / math.sqrt(3.0) * features.amplitude)
-    amplitude = math.hypot(reading, sensor_noise, features.amplitude_slope * sigma_a)
-    frequency = math.hypot(fit_frequency_error, features.frequency_slope * sigma_a)
-    return FeatureNoise(sigma_a, amplitude, frequency)
+    amplitude = math.hypot(reading, sensor_noise)
+    return FeatureNoise(sigma_a, math.hypot(amplitude, features.amplitude_slope * sigma_a),
+                        math.hypot(fit_frequency_error, features.frequency_slope * sigma_a),
+                        {"a": sigma_a, "amplitude": amplitude,
+                         "frequency": fit_frequency_error})
 
 
 def feature_enters(shift: float, sigma: float, k: float = IDENTIFIABILITY_FACTOR) -> bool:
@@ -222,26 +238,29 @@ class FeatureRow:
     Attributes
     ----------
     location : float
-    shift : dict
-        ``feature -> sensitivity * level`` (the change for the reference damage).
-    sigma : dict
-        ``feature -> noise`` of the healthy point.
+    shift, sigma : dict
+        ``feature ->`` the change for the reference damage (sensitivity *
+        level) and the healthy point's noise, of the measured values.
+    shift_beyond_a, sigma_beyond_a : dict
+        The same of the parts independent of ``a`` (module docstring; for
+        ``a``, ``a`` itself).
     ratio : dict
-        ``feature -> |shift| / sigma``.
+        ``feature -> |shift_beyond_a| / sigma_beyond_a``.
     enters : dict
-        ``feature -> feature_enters(shift, sigma, k)``.
+        ``feature -> feature_enters(shift_beyond_a, sigma_beyond_a, k)``.
     level_std : dict
         What the features add: the Cramer-Rao standard deviation of a
-        one-damage level here from this point, ``"a"`` alone and ``"entered"``
-        with every feature that enters (their errors taken as independent:
-        the frequency's shares ``d omega / d a sigma_a`` with ``a``, so this
-        is the most they add). ``level / ratio`` per feature, combined as
-        ``level / sqrt(sum ratio^2)``; inf where nothing enters.
+        one-damage level here from this point, ``"a"`` alone and
+        ``"entered"`` with every feature that enters (the parts beyond ``a``
+        have errors independent of ``a``'s): ``level / ratio`` per feature,
+        combined as ``level / sqrt(sum ratio^2)``; inf where nothing enters.
     """
 
     location: float
     shift: dict
     sigma: dict
+    shift_beyond_a: dict
+    sigma_beyond_a: dict
     ratio: dict
     enters: dict
     level_std: dict
@@ -293,13 +312,18 @@ def feature_table(locations, *, baseline: PanelParameters = PAPER_PANEL, b: floa
                                                    level=level, loop=loop, law=law)
     sigma = feature_noise(healthy, **noise)
     rows = []
+    slope = {"a": 0.0, "amplitude": healthy.amplitude_slope,
+             "frequency": healthy.frequency_slope}
     for x, row in zip(locations, sensitivities, strict=True):
         shift = {f: float(s * level) for f, s in zip(FEATURES, row, strict=True)}
-        sigmas = {f: sigma.value(f) for f in FEATURES}
-        ratio = {f: abs(shift[f]) / sigmas[f] if sigmas[f] > 0 else math.inf for f in FEATURES}
-        enters = {f: feature_enters(shift[f], sigmas[f], k) for f in FEATURES}
+        beyond = {f: shift[f] - slope[f] * shift["a"] if f != "a" else shift["a"]
+                  for f in FEATURES}
+        own = sigma.beyond_a
+        ratio = {f: abs(beyond[f]) / own[f] if own[f] > 0 else math.inf for f in FEATURES}
+        enters = {f: feature_enters(beyond[f], own[f], k) for f in FEATURES}
         information = sum(ratio[f] ** 2 for f in FEATURES if enters[f])
         level_std = {"a": level / ratio["a"] if ratio["a"] > 0 else math.inf,
                      "entered": level / math.sqrt(information) if information else math.inf}
-        rows.append(FeatureRow(float(x), shift, sigmas, ratio, enters, level_std))
+        rows.append(FeatureRow(float(x), shift, {f: sigma.value(f) for f in FEATURES}, beyond,
+                               dict(own), ratio, enters, level_std))
     return tuple(rows)
