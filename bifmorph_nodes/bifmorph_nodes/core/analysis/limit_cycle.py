@@ -36,6 +36,7 @@ from ..loop.feedback import FeedbackLaw
 from ..validation import ConvergenceError, ParameterError, require_positive, require_range
 from .boundary import BoundaryPoint
 from .criticality import DEFAULT_LAW, SIMULATION_STEP, kicked_state
+from .criticality import _zero_crossing_frequency as zero_crossing_frequency
 from .stability import ContinuousLoop, require_plant
 
 #: Where the cycle is measured past the point, as a fraction of ``|a_c|``: the
@@ -152,14 +153,6 @@ def refined_peak(samples: np.ndarray) -> float:
     return float(magnitude[k])
 
 
-def _zero_crossing_frequency(samples: np.ndarray, dt: float) -> float:
-    up = np.flatnonzero((samples[:-1] < 0) & (samples[1:] >= 0))
-    if up.size < 2:
-        return 0.0
-    times = (up + samples[up] / (samples[up] - samples[up + 1])) * dt
-    return float(2 * math.pi * (up.size - 1) / (times[-1] - times[0]))
-
-
 def sweep_reading(samples: np.ndarray, block: int, *, jump_amplitude: float = SWEEP_JUMP_AMPLITUDE,
                   settle_fraction: float = SWEEP_SETTLE_FRACTION) -> float:
     """The amplitude the sweep's confirmation reads from a record of ``w(x_s)`` (NaN: none).
@@ -254,6 +247,6 @@ def cycle_past(plant, point: BoundaryPoint, law: FeedbackLaw = DEFAULT_LAW, *,
     portrait = np.empty((period_samples + 1, 2))
     for k in range(period_samples + 1):
         portrait[k] = stepper.advance(), stepper.velocity()
-    return LimitCycle(point, a, history[-1], _zero_crossing_frequency(last, stepper.dt),
+    return LimitCycle(point, a, history[-1], zero_crossing_frequency(last, stepper.dt),
                       settled, len(record) * stepper.dt, sweep_reading(record, period_samples),
                       portrait[:, 0], portrait[:, 1], tuple(history))
