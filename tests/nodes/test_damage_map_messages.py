@@ -74,7 +74,7 @@ def test_points_read_station_kind_and_the_cores_sigma():
 
 @pytest.mark.parametrize("changes,fragments", [
     ({"kind": BoundaryPoint.KIND_FOLD}, ["kind", "fold"]),
-    ({"kind": 7}, ["kind 7", "hopf"]),
+    ({"kind": 7}, ["kind 7", "KIND_HOPF = 0", "KIND_PITCHFORK = 1"]),
     ({"station_position": 1.0}, ["station", "1"]),
     ({"a": math.nan}, ["a", "nan"]),
 ])

@@ -135,6 +135,19 @@ def load_baseline(path: str) -> tuple[BoundaryObservation, ...]:
         raise ParameterError(f"{error} (every point needs a, b, a_lower, a_upper)") from None
 
 
+def log_result(logger, ok: bool, text: str) -> None:
+    """Log a published result: info when it is valid, error when it failed.
+
+    Two call sites, one per severity: rclpy refuses a call site whose severity
+    changes between calls (``ValueError: Logger severity cannot be changed between
+    calls``), which killed the detector when an estimate failed after a valid one.
+    """
+    if ok:
+        logger.info(text)
+    else:
+        logger.error(text)
+
+
 @dataclass(frozen=True)
 class MapJob:
     """One map to make: the settings and the points (messages and observations) it fuses."""
@@ -283,10 +296,9 @@ class DetectorNode(Node):
                     return
                 msg.header.stamp = self.get_clock().now().to_msg()
                 self._map_publisher.publish(msg)
-                log = (self.get_logger().info if msg.status == DamageMap.STATUS_OK
-                       else self.get_logger().error)
-                log(f"[damage map] {msg.summary} ({count} points, "
-                    f"{time.monotonic() - started:.1f} s)")
+                log_result(self.get_logger(), msg.status == DamageMap.STATUS_OK,
+                           f"[damage map] {msg.summary} ({count} points, "
+                           f"{time.monotonic() - started:.1f} s)")
 
     def destroy_node(self):
         """Stop the mapping thread (a fit in progress is abandoned), then the node."""
@@ -320,10 +332,9 @@ class DetectorNode(Node):
                                           scenario=scenario, points_used=len(points))
             msg.header.stamp = self.get_clock().now().to_msg()
             self._publisher.publish(msg)
-            log = (self.get_logger().info if msg.status == DamageEstimate.STATUS_OK
-                   else self.get_logger().error)
-            log(f"[{method}] {msg.summary} ({len(points)} points, "
-                f"{time.monotonic() - started:.1f} s)")
+            log_result(self.get_logger(), msg.status == DamageEstimate.STATUS_OK,
+                       f"[{method}] {msg.summary} ({len(points)} points, "
+                       f"{time.monotonic() - started:.1f} s)")
 
 
 def main(args=None):

@@ -98,8 +98,9 @@ def station_observation_from_msg(msg: BoundaryPointMsg, name: str = "point"
     """
     kind = BOUNDARY_KIND_NAMES.get(msg.kind)
     if kind is None:
-        raise ParameterError(f"{name}: kind {msg.kind} is not a BoundaryPoint kind (allowed: "
-                             f"{sorted(BOUNDARY_KIND_NAMES)})")
+        raise ParameterError(f"{name}: kind {msg.kind} is not a BoundaryPoint kind the map "
+                             f"fits (allowed: KIND_HOPF = {BoundaryPointMsg.KIND_HOPF}, "
+                             f"KIND_PITCHFORK = {BoundaryPointMsg.KIND_PITCHFORK})")
     view = SimpleNamespace(a=msg.a, b=msg.b, a_lower=msg.a_lower, a_upper=msg.a_upper,
                            confidence_level=msg.confidence_level, confirmed=msg.confirmed,
                            station=msg.station_position, kind=kind)
