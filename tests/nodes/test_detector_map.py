@@ -127,6 +127,7 @@ def test_a_healthy_panel_maps_no_damage_every_n_points_and_bad_points_do_not_kil
     assert probe.spin_until(lambda: len(maps) >= 3, timeout=MAP_TIMEOUT), detector.log()[-3000:]
     failed = maps[2]
     assert failed.status == DamageMap.STATUS_FAILED and failed.points_used == 18
-    assert "control periods" in failed.reason and failed.reason in failed.summary
+    assert "control periods [0.0005, 0.001]: one damage map needs one loop" in failed.reason
+    assert failed.reason in failed.summary
     assert detector.running
     assert detector.interrupt(timeout=5.0) == 0

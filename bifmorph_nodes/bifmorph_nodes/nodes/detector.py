@@ -158,8 +158,8 @@ class MapJob:
     observations: tuple
 
 
-def control_period(points: list[BoundaryPoint]) -> float:
-    """The one control period of the points' loop.
+def control_period(points: list[BoundaryPoint], product: str = "estimate") -> float:
+    """The one control period of the points' loop (``product``: what needs it, for the error).
 
     Raises
     ------
@@ -169,7 +169,7 @@ def control_period(points: list[BoundaryPoint]) -> float:
     periods = sorted({p.control_period for p in points})
     if len(periods) > 1:
         raise ParameterError(f"the boundary points come from loops with control periods "
-                             f"{periods}: one estimate needs one loop")
+                             f"{periods}: one {product} needs one loop")
     return periods[0]
 
 
@@ -279,7 +279,7 @@ class DetectorNode(Node):
             started = time.monotonic()
             scenario, count = job.points[-1].scenario, len(job.observations)
             try:
-                key = (control_period(job.points), job.panel, job.max_damages)
+                key = (control_period(job.points, "damage map"), job.panel, job.max_damages)
                 if key != mapper_key:  # one mapper per loop and panel, kept for its caches
                     mapper_key, mapper = key, DamageMapper(
                         PanelBoundaryModel(job.panel, points_loop(key[0])),
