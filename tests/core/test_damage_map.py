@@ -2,9 +2,9 @@
 
 Synthetic points come from the boundary of damaged panels (m = 8 sections: a
 boundary solve costs milliseconds), three stations [0.25, 0.5, 0.75], their
-pitchfork (divergence) points and the Hopf points of the station at 1/2 (the
-other two have no flutter point towards a < 0), with noise at the sweep's
-sigma (0.03 % of |a|), seeded.
+pitchfork (divergence) points and the Hopf (flutter) points of the station at
+1/2, the paper's, each at b = -5, 0, 5, with noise at the sweep's sigma (0.03 %
+of |a|), seeded.
 """
 import math
 from types import SimpleNamespace
@@ -170,6 +170,16 @@ def test_identifiability_is_the_cramer_rao_bound_of_the_points(model):
     np.testing.assert_allclose(result.level_std, expected, rtol=1e-9)
     assert result.identifiable == tuple(bool(v) for v in expected <= IDENTIFIABLE_LEVEL_STD)
     assert not all(result.identifiable) and any(result.identifiable)
+
+
+def test_a_deviation_too_few_points_can_place_is_low_confidence_not_healthy(model):
+    """Two points of one station: a damage takes two parameters and leaves no dof."""
+    points = synthetic_points(model, [(0.5, "hopf", -5.0), (0.5, "hopf", 5.0)], {0.625: 0.05},
+                              relative_sigma=RELATIVE_SIGMA, rng=np.random.default_rng(4))
+    result = DamageMapper(model).fit(points)
+    assert not result.damage_detected and result.low_confidence
+    assert result.selection[0][1] > stats.chi2.ppf(1 - SELECTION_ALPHA, 2)
+    assert result.summary.startswith("boundary deviates") and "too few" in result.summary
 
 
 def test_old_points_mean_a_hopf_point_at_the_middle_station():
