@@ -15,11 +15,11 @@ import math
 import numpy as np
 import pytest
 
-from bifmorph_msgs.msg import BoundaryPoint, DamageMap, SchedulerStatus
+from bifmorph_msgs.msg import BoundaryPoint, DamageEstimate, DamageMap, SchedulerStatus
 from bifmorph_nodes.core.identification.damage_map import synthetic_points
 from bifmorph_nodes.core.identification.station_predictions import PanelBoundaryModel
 from bifmorph_nodes.core.models.panel import PanelParameters
-from bifmorph_nodes.nodes.detector import DAMAGE_MAP_QOS, points_loop
+from bifmorph_nodes.nodes.detector import DAMAGE_MAP_QOS, ESTIMATE_QOS, points_loop
 from bifmorph_nodes.ros import topics
 from bifmorph_nodes.ros.conversions import BOUNDARY_KINDS
 
@@ -66,6 +66,7 @@ def _start(node_process, probe, **params):
 def test_ten_percent_at_the_quarter_point_is_mapped_when_the_plan_is_done(
         node_process, probe, model):
     detector, maps, points = _start(node_process, probe, map_every=0)
+    estimates = probe.collect(DamageEstimate, topics.ESTIMATE, ESTIMATE_QOS)
     status = probe.publisher(SchedulerStatus, topics.SCHEDULER_STATUS, topics.LATCHED_QOS)
     probe.wait_for_subscribers(status)
     # the plan's end first: the map waits for the plan's points
@@ -86,6 +87,10 @@ def test_ten_percent_at_the_quarter_point_is_mapped_when_the_plan_is_done(
     assert list(found.stations) == list(STATIONS)
     assert list(found.locations) == [k / SECTIONS for k in range(1, SECTIONS)]
     assert found.header.stamp.sec > 0 or found.header.stamp.nanosec > 0
+    # the single-station estimate models the flutter points of its own station (x = 1/2)
+    # only: the other stations' pitchforks are not its data
+    hopf_at_half = sum(1 for x, kind, _ in DESIGN if (x, kind) == (0.5, "hopf"))
+    assert estimates and {e.points_used for e in estimates} <= set(range(1, hopf_at_half + 1))
     assert detector.interrupt(timeout=5.0) == 0
 
 

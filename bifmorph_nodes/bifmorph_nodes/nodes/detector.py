@@ -61,6 +61,7 @@ from ..core.identification import (
 )
 from ..core.identification.damage_map import MAX_DAMAGES, DamageMapper
 from ..core.identification.station_predictions import PanelBoundaryModel
+from ..core.loop.controller import same_station
 from ..core.validation import BifmorphError, ParameterError
 from ..ros import topics
 from ..ros.conversions import (
@@ -308,8 +309,14 @@ class DetectorNode(Node):
         return super().destroy_node()
 
     def _estimate(self) -> None:
-        """Publish every estimator's answer, or its failure (``STATUS_FAILED``, the reason)."""
-        points = list(self._points.values())
+        """Publish every estimator's answer, or its failure (``STATUS_FAILED``, the reason).
+
+        The single-station estimators model flutter points of the panel's own station
+        (``sensor_location``); the other points of a multi-station plan go to the map only.
+        """
+        station = self._cfg["panel"].sensor_location
+        points = [p for p in self._points.values() if p.kind == BoundaryPoint.KIND_HOPF
+                  and same_station(p.station_position, station)]
         if len(points) < self._cfg["min_points"]:
             return
         scenario = points[-1].scenario
