@@ -89,6 +89,18 @@ class BoundaryObservation:
         return cls(a=a, b=b, sigma=(upper - lower) / (2 * z), **extra)
 
 
+def point_list(points, name: str = "points") -> list:
+    """``points`` as a non-empty list (``ParameterError`` naming ``name`` otherwise)."""
+    try:
+        items = list(points)
+    except TypeError:
+        raise ParameterError(f"{name} must be a sequence of boundary points, got {points!r}") \
+            from None
+    if not items:
+        raise ParameterError(f"{name} must not be empty")
+    return items
+
+
 def as_observations(points, name: str = "points") -> tuple[BoundaryObservation, ...]:
     """Convert measured points to :class:`BoundaryObservation` records.
 
@@ -102,13 +114,7 @@ def as_observations(points, name: str = "points") -> tuple[BoundaryObservation, 
     (default true) and ``amplitude``. Other fields (``subcritical``, ...)
     are ignored.
     """
-    try:
-        items = list(points)
-    except TypeError:
-        raise ParameterError(f"{name} must be a sequence of boundary points, got {points!r}") \
-            from None
-    if not items:
-        raise ParameterError(f"{name} must not be empty")
+    items = point_list(points, name)
     out = []
     for i, p in enumerate(items):
         if isinstance(p, BoundaryObservation):

@@ -32,6 +32,7 @@ from .results import (
     METHOD_MODEL_BASED,
     MIN_CONFIDENT_POINTS,
     DamageEstimateResult,
+    candidate_nodes,
     default_candidate_locations,
     location_ranges,
 )
@@ -177,15 +178,8 @@ class PanelDamageIdentifier(ModelHopfMixin):
         m = self.model.sections
         locations = (default_candidate_locations(m) if candidate_locations is None
                      else require_sorted_finite("candidate_locations", candidate_locations))
-        nodes = []
-        for x in locations:
-            k = round(x * m)
-            if abs(x * m - k) > 1e-9 or not 1 <= k <= m - 1:
-                raise ParameterError(
-                    f"candidate_locations must be interior nodes k/{m}, got {x:g}")
-            nodes.append(k - 1)
         self.locations = tuple(float(x) for x in locations)
-        self._nodes = np.array(nodes)
+        self._nodes = candidate_nodes(locations, m)
         self._spacing = (float(np.min(np.diff(self.locations))) if len(self.locations) > 1
                          else 1.0 / m)
         if boundary is None:

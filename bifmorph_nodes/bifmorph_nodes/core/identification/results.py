@@ -5,7 +5,9 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Sequence
 
-from ..validation import require_int
+import numpy as np
+
+from ..validation import ParameterError, require_int
 
 #: Method names of :class:`DamageEstimateResult` (bifmorph_msgs/DamageEstimate METHOD_*).
 METHOD_MODEL_BASED = "model-based"
@@ -95,6 +97,24 @@ def default_candidate_locations(sections: int) -> tuple[float, ...]:
     """Every second interior node, ``x = 2/m, 4/m, ..., 1 - 2/m`` (39 at m = 80)."""
     sections = require_int("sections", sections, minimum=4)
     return tuple(k / sections for k in range(2, sections - 1, 2))
+
+
+def candidate_nodes(locations: Sequence[float], sections: int) -> np.ndarray:
+    """Interior-node indices (``k - 1`` for ``x = k/m``) of candidate ``locations``.
+
+    Raises
+    ------
+    ParameterError
+        If a location is not an interior node ``k/m`` (named).
+    """
+    nodes = []
+    for x in locations:
+        k = round(x * sections)
+        if abs(x * sections - k) > 1e-9 or not 1 <= k <= sections - 1:
+            raise ParameterError(
+                f"candidate_locations must be interior nodes k/{sections}, got {x:g}")
+        nodes.append(k - 1)
+    return np.array(nodes, dtype=int)
 
 
 def location_ranges(values: Sequence[float], spacing: float) -> str:

@@ -42,8 +42,8 @@ from ..validation import (
     require_sorted_finite,
 )
 from .model_hopf import ModelHopfMixin
-from .observations import as_observations
-from .results import LEVEL_MAX
+from .observations import as_observations, point_list
+from .results import LEVEL_MAX, candidate_nodes
 
 #: Boundary kinds a station observation can have.
 OBSERVATION_KINDS = ("hopf", "pitchfork")
@@ -102,13 +102,7 @@ def station_observations(points, name: str = "points") -> tuple[StationObservati
     case-insensitive) attributes: old points and messages mean a Hopf point at
     x = 1/2.
     """
-    try:
-        items = list(points)
-    except TypeError:
-        raise ParameterError(f"{name} must be a sequence of boundary points, got {points!r}") \
-            from None
-    if not items:
-        raise ParameterError(f"{name} must not be empty")
+    items = point_list(points, name)
     out = []
     for i, p in enumerate(items):
         if isinstance(p, StationObservation):
@@ -170,15 +164,8 @@ class PanelBoundaryModel(ModelHopfMixin):
         self.sections = m
         locations = (tuple(k / m for k in range(1, m)) if candidate_locations is None
                      else require_sorted_finite("candidate_locations", candidate_locations))
-        nodes = []
-        for x in locations:
-            k = round(x * m)
-            if abs(x * m - k) > 1e-9 or not 1 <= k <= m - 1:
-                raise ParameterError(
-                    f"candidate_locations must be interior nodes k/{m}, got {x:g}")
-            nodes.append(k - 1)
         self.locations = tuple(float(x) for x in locations)
-        self._nodes = np.array(nodes, dtype=int)
+        self._nodes = candidate_nodes(locations, m)
         self._baseline_ratio = model.stiffness_ratio[self._nodes]
         self._stiffness_by_ratio = stiffness_ratio_operator(model)
         self._plants: OrderedDict = OrderedDict()
