@@ -37,6 +37,7 @@ import scipy.signal as ss
 import scipy.stats as st
 
 from ..validation import ConvergenceError, ParameterError, require_choice, require_int
+from .fed_back_noise import white_noise_level
 
 #: Model order (number of complex exponentials) of the matrix pencil. A kick
 #: at mid-panel excites the approaching pair, the next symmetric modes and
@@ -282,7 +283,7 @@ def estimate_modes(t, channels, count: int = 2, *, order: int = DEFAULT_MODEL_OR
     # weight each channel by its white-noise level (pre-whitening), estimated from
     # the second differences of the raw samples, where a mode at omega h << 1 is
     # attenuated by (omega h)^2; noise-free channels fall back to their RMS
-    noise = np.std(np.diff(y, 2, axis=0), axis=0) / math.sqrt(6.0)
+    noise = white_noise_level(y)
     rms = np.sqrt((yd ** 2).mean(axis=0))
     keep = rms > 0
     if not keep.any():

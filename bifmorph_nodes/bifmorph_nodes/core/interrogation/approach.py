@@ -145,7 +145,7 @@ class ApproachMixin:
                 self._enter("bisecting", f"straddling the predicted onset a={self._predicted:.6g}",
                             events)
                 # first probe just short of the prediction; the next one closes the bracket
-                offset = STRADDLE * c.tolerance * abs(self._predicted)
+                offset = STRADDLE * self._bracket_tolerance() * abs(self._predicted)
                 self._begin_dwell(self._predicted - c.direction * offset, c.dwell, events)
                 return
         if self._out_of_probes():

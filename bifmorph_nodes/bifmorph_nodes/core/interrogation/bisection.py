@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..analysis.onset import JumpDetector
 from .config import BRACKET_GUARD, CLOSE_FRACTION, PROBE_OVERSHOOT, SECANT_SPAN
 from .events import Event, Progress
@@ -17,7 +19,7 @@ class BisectionMixin:
         c = self.config
         lo, hi = self._lower, self._upper
         if lo is not None and hi is not None and \
-                abs(hi.a - lo.a) <= c.tolerance * max(abs(lo.a), abs(hi.a)):
+                abs(hi.a - lo.a) <= self._bracket_tolerance() * max(abs(lo.a), abs(hi.a)):
             self._bracketed(events)
             return
         if self._out_of_probes():
@@ -45,13 +47,47 @@ class BisectionMixin:
         root = None
         if len(near) == 2 and near[0].growth_rate != near[1].growth_rate:
             p, q = near
-            if abs(q.a - p.a) <= SECANT_SPAN * self.config.tolerance * abs(p.a):
+            if abs(q.a - p.a) <= SECANT_SPAN * self._bracket_tolerance() * abs(p.a):
                 root = p.a - p.growth_rate * (q.a - p.a) / (q.growth_rate - p.growth_rate)
             elif self._predicted is None:
                 root = p.a - p.growth_rate * (q.a - p.a) / (q.growth_rate - p.growth_rate)
             else:
                 root = self._predicted
         return root if root is not None and math.isfinite(root) else None
+
+    def _regression_root(self) -> float | None:
+        """The zero of a weighted straight line through the probes around the bracket.
+
+        Under sensor noise every probe near the onset carries an error of ~0.01,
+        so the secant through two of them is as uncertain; the line fitted (weights
+        ``1 / error^2``) through all within one bracket width of the bracket's
+        middle uses the probes the bisection paid for there (farther ones bend the
+        line: the growth rate is not linear in ``a`` over ~1 %, and a probe far
+        past the onset grows into the nonlinear range within its dwell). The
+        larger kicks of the noisy regime (responses up to ~8e-3) make the cubic
+        shift the gain by up to 0.1 % of ``a``: each probe counts at its
+        effective gain (:meth:`.probing.Probe.effective_gain`), so the zero is the
+        linear loop's. None if the line does not rise towards the boundary or
+        its zero leaves the bracket.
+        """
+        c = self.config
+        lo, hi = self._lower, self._upper
+        middle = 0.5 * (lo.a + hi.a)
+        reach = abs(hi.a - lo.a)
+        near = [p for p in self._probes
+                if math.isfinite(p.growth_rate) and abs(p.a - middle) <= reach]
+        if len(near) < 3:
+            return None
+        a = np.array([p.effective_gain(c.beta, c.gamma) for p in near]) - middle
+        weights = np.array([1.0 / p.error for p in near])
+        design = np.column_stack([np.ones_like(a), a]) * weights[:, None]
+        (offset, slope), *_ = np.linalg.lstsq(
+            design, np.array([p.growth_rate for p in near]) * weights, rcond=None)
+        if not slope * c.direction > 0:
+            return None
+        root = middle - offset / slope
+        low, high = sorted((lo.a, hi.a))
+        return float(root) if low <= root <= high else None
 
     def _next_probe(self) -> float:
         """Where to probe next: close the bracket to the tolerance with confident ends.
@@ -81,7 +117,7 @@ class BisectionMixin:
         elif root is None:
             known = lo if lo is not None else hi
             root = known.a + (c.a_step if lo is not None else -c.a_step) * 0.1
-        span = c.tolerance * abs(root)
+        span = self._bracket_tolerance() * abs(root)
         up = root + d * PROBE_OVERSHOOT * span
         if lo is not None and self._ahead(lo.a + d * CLOSE_FRACTION * span, up):
             up = lo.a + d * CLOSE_FRACTION * span
@@ -115,7 +151,9 @@ class BisectionMixin:
             self._give_up(f"the bracket's unstable end is another mode: {mismatch}", events)
             return
         low, high = sorted((lo.a, hi.a))
-        self._onset = self._root_estimate()
+        self._onset = self._regression_root() if self._noise is not None else None
+        if self._onset is None:
+            self._onset = self._root_estimate()
         if self._onset is None or not low <= self._onset <= high:
             self._onset = lo.a - lo.growth_rate * (hi.a - lo.a) / (hi.growth_rate - lo.growth_rate)
         events.append(Progress(

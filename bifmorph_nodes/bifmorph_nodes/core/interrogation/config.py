@@ -92,6 +92,44 @@ BRACKET_GUARD = 0.1
 GROWTH_RATE_ERROR_FLOOR = 5e-4
 
 
+#: Probes under sensor noise (:mod:`..analysis.fed_back_noise`): a record whose
+#: white noise on ``w`` exceeds NOISY_RATIO of its peak ``|w|`` puts the sweep in
+#: its noisy regime for the rest of the run. Noise-free records measure below
+#: 1e-3 (the second differences of the modes themselves); 0.1 % of the cycle
+#: amplitude (6.4e-5) on the default kick's ~1.2e-3 is 0.05.
+NOISY_RATIO = 0.01
+
+
+#: In the noisy regime the probing kick is scaled (up to NOISY_KICK_SCALE) so
+#: that its response reaches NOISY_KICK_PEAK of ``jump_amplitude`` (3e-3 with
+#: the defaults): the fed-back noise's error falls as the kick grows, while the
+#: cubic shifts the effective gain by (3/4) |beta| w^2 = 0.05 (0.01 % of a) and the
+#: record stays below the rest threshold (PROBE_RESIDUE_FRACTION).
+NOISY_KICK_PEAK = 0.15
+
+
+NOISY_KICK_SCALE = 3.0
+
+
+#: Dwell of a bisection probe in the noisy regime (time units). Measured on the
+#: panel loop (m = 80, h = 0.0005, b = 0, noise 6.4e-5, kicked |w| ~ 3e-3, 12
+#: seeds): the growth rate 0.1 % short of the onset scatters by 0.05 over 1.5,
+#: 0.015 over 4.5 and 0.014 (0.008 past the onset) over 9 time units; a longer
+#: window resolves the close pair (0.5 rad per time unit apart) and the
+#: random walk of the fed-back noise averages down.
+NOISY_DWELL = 9.0
+
+
+#: Bracket width in the noisy regime, in tolerances. With growth-rate errors of
+#: ~0.01 (h = 0.0005) to ~0.015 (h = 0.001), both ends are sure of their sign
+#: (97.5 %) only ~0.4 to ~1 (0.1 % to 0.25 %) from the onset, where the growth
+#: rate changes by ~0.05 to ~0.026 per unit of a (measured on the sampled loop's
+#: eigenvalues). The point is the zero of a line fitted through all probes near
+#: the bracket (:meth:`.bisection.BisectionMixin._regression_root`), whose error
+#: stays inside the tolerance; the wider bracket is the honest interval.
+NOISY_TOLERANCE_SCALE = 5.0
+
+
 #: Frequency (rad per time unit) used to size amplitude blocks before any mode
 #: has been measured: the b = 0 flutter frequency of the panel (31.7, NOTES.md).
 NOMINAL_FREQUENCY = 31.7

@@ -6,8 +6,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..analysis.fed_back_noise import fed_back_noise_growth_error, white_noise_level
 from ..analysis.onset import BOOTSTRAP_REPLICATES, ModeEstimate, estimate_modes
-from .config import GROWTH_RATE_ERROR_FLOOR, PROBE_RESIDUE_FRACTION, RESIDUE_FRACTION
+from .config import (
+    GROWTH_RATE_ERROR_FLOOR,
+    NOISY_DWELL,
+    NOISY_KICK_PEAK,
+    NOISY_KICK_SCALE,
+    NOISY_RATIO,
+    NOISY_TOLERANCE_SCALE,
+    PROBE_RESIDUE_FRACTION,
+    RESIDUE_FRACTION,
+)
 from .events import Event, GainsCommand, Progress
 
 
@@ -20,6 +30,16 @@ class Probe:
     pair: tuple[ModeEstimate, ...]
     peak: float
     residue: float = 0.0  # peak |w| over the window's last RESIDUE_FRACTION
+    mean_square: float = 0.0  # of the response w over the window, sensor noise removed
+
+    def effective_gain(self, beta: float, gamma: float) -> float:
+        """The linear gain the cubic and quintic terms make of ``a`` at this response.
+
+        Describing function of ``beta w^3 - gamma w^5`` for ``w = A sin``:
+        ``(3/4) beta A^2 - (5/8) gamma A^4``, with ``A^2 = 2 mean(w^2)``.
+        """
+        amplitude2 = 2.0 * self.mean_square
+        return self.a + 0.75 * beta * amplitude2 - 0.625 * gamma * amplitude2 ** 2
 
 
 @dataclass
@@ -29,6 +49,7 @@ class Dwell:
     a: float
     duration: float
     start: float | None = None
+    kick_scale: float = 1.0  # of config.kick_force
     times: list = field(default_factory=list)
     w: list = field(default_factory=list)
     slope: list = field(default_factory=list)
@@ -39,7 +60,15 @@ def normal_cdf(z: float) -> float:
 
 
 class ProbingMixin:
-    """Dwell at one ``a``, kick, record the response, fit its modes (every phase probes so)."""
+    """Dwell at one ``a``, kick, record the response, fit its modes (every phase probes so).
+
+    Under sensor noise (a record's white noise above :data:`.config.NOISY_RATIO`
+    of its peak) the sweep turns noisy for the rest of the run: larger kicks
+    (:data:`.config.NOISY_KICK_PEAK`), longer bisection dwells
+    (:data:`.config.NOISY_DWELL`), a growth-rate error that includes the noise
+    the loop feeds back (:mod:`..analysis.fed_back_noise`) and a bracket of
+    :data:`.config.NOISY_TOLERANCE_SCALE` tolerances.
+    """
 
     def _command(self, a: float, *, kick: bool = True, kick_scale: float = 1.0) -> GainsCommand:
         self._a = a
@@ -57,8 +86,10 @@ class ProbingMixin:
                 f"jump_amplitude: back to rest before probing a={a:.6g}"))
             self._begin_after_rest(a, events)
             return
-        events.append(self._command(a))
-        self._dwell = Dwell(a, duration, start=self._time)
+        if self._noise is not None and self.phase != "approaching":
+            duration = max(duration, NOISY_DWELL)
+        events.append(self._command(a, kick_scale=self._kick_scale))
+        self._dwell = Dwell(a, duration, start=self._time, kick_scale=self._kick_scale)
 
     def _record(self, t: float, w: float, slope: float) -> Dwell | None:
         """Store a sample of the running dwell; returns the dwell once complete.
@@ -95,12 +126,31 @@ class ProbingMixin:
         peak = float(np.max(np.abs(y[:, 0])))
         end = max(1, int(RESIDUE_FRACTION * len(t)))
         residue = float(np.max(np.abs(y[-end:, 0])))
+        noise = white_noise_level(y)
+        c = self.config
+        # the kicked response is the window's start (its end may have grown or decayed)
+        kicked = float(np.max(np.abs(y[:end, 0])))
+        if self._noise is None and noise[0] > NOISY_RATIO * kicked:
+            self._noise = tuple(float(v) for v in noise)
+            # the kicks from now on: this response brought to the noisy regime's target
+            target = NOISY_KICK_PEAK * c.jump_amplitude * dwell.kick_scale / kicked
+            self._kick_scale = min(max(target, 1.0), NOISY_KICK_SCALE)
         if not modes:
             return Probe(dwell.a, math.nan, math.inf, math.nan, (), peak, residue)
         critical = max(modes, key=lambda m: m.growth_rate)
+        mean_square = max(float(np.mean(y[:, 0] ** 2)) - float(noise[0]) ** 2, 0.0)
         error = math.hypot(critical.growth_rate_error, GROWTH_RATE_ERROR_FLOOR)
+        if self._noise is not None:
+            impulse = c.kick_force * dwell.kick_scale * c.kick_samples * self._period
+            error = math.hypot(error, fed_back_noise_growth_error(
+                (dwell.a, self._b), noise, self._period, t[-1] - t[0], impulse))
         return Probe(dwell.a, critical.growth_rate, error, critical.frequency, modes, peak,
-                      residue)
+                     residue, mean_square)
+
+    def _bracket_tolerance(self) -> float:
+        """Relative width at which a bracket is closed (wider in the noisy regime)."""
+        scale = NOISY_TOLERANCE_SCALE if self._noise is not None else 1.0
+        return scale * self.config.tolerance
 
     def _block_samples(self, frequency: float) -> int:
         period = self._period or 1.0

@@ -110,6 +110,8 @@ class SweepScheduler(ProbingMixin, ApproachMixin, BisectionMixin, ConfirmationMi
         self._confirm_start: float | None = None
         self._after_rest: tuple[float, str] | None = None  # the dwell and phase to resume
         self._needs_rest = False
+        self._noise: tuple[float, float] | None = None  # white noise on (w, w'), once noisy
+        self._kick_scale = 1.0  # of config.kick_force, for the probes
         self._rest_block = 1
         self._enabled = False
         self._rest_peak = 0.0
