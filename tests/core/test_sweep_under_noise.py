@@ -1,0 +1,59 @@
+"""A sweep under sensor noise of 0.1 % of the cycle amplitude (issue 14, item 9).
+
+ROS-free, the loop the nodes run (exact zero-order hold, m = 40 for speed): the
+point must lie within 0.1 % of the sampled loop's Hopf point from its
+eigenvalues, and its interval must contain that point.
+"""
+import functools
+
+import pytest
+
+from bifmorph_nodes.core.analysis.boundary import hopf_point
+from bifmorph_nodes.core.analysis.stability import SampledLoop
+from bifmorph_nodes.core.interrogation import (
+    BoundaryFound,
+    SweepScheduler,
+    run_sweep,
+    sampled_sweep_config,
+)
+from bifmorph_nodes.core.loop.feedback import FeedbackLaw
+from bifmorph_nodes.core.loop.simulation import SampledLoopSimulation
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters
+
+H = 0.0005
+#: 0.1 % of the default design's limit-cycle amplitude (~0.064, README), on w and w'.
+NOISE = 6.4e-5
+#: Item 9: within 0.1 % of the prediction.
+AGREEMENT = 1e-3
+
+
+@functools.cache
+def panel() -> PanelModel:
+    return PanelModel(PanelParameters(sections=40))
+
+
+@pytest.fixture(scope="module")
+def sweep():
+    sim = SampledLoopSimulation(panel(), FeedbackLaw(), H, sensor_noise=NOISE, seed=7,
+                                hold="zoh", enabled=False)
+    scheduler = SweepScheduler(sampled_sweep_config(H, b_values=(0.0,)))
+    events = run_sweep(scheduler, sim, max_time=600.0)
+    return scheduler, [e.point for e in events if isinstance(e, BoundaryFound)]
+
+
+def test_the_noisy_point_agrees_with_the_sampled_loop_and_its_interval_covers_it(sweep):
+    scheduler, points = sweep
+    predicted = hopf_point(panel(), 0.0, SampledLoop(H)).a
+    assert scheduler.phase == "done"
+    (point,) = points
+    assert abs(point.a / predicted - 1) <= AGREEMENT, (point, predicted)
+    assert point.a_lower <= predicted <= point.a_upper, (point, predicted)
+    assert point.confidence_level >= 0.95
+
+
+def test_the_sweep_knew_it_was_noisy(sweep):
+    scheduler, _ = sweep
+    noise_w, noise_slope = scheduler._noise
+    assert noise_w == pytest.approx(NOISE, rel=0.1)
+    assert noise_slope == pytest.approx(NOISE, rel=0.1)
+    assert scheduler._kick_scale > 1.0
