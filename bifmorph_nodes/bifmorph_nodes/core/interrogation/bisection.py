@@ -23,6 +23,8 @@ class BisectionMixin:
             self._bracketed(events)
             return
         if self._out_of_probes():
+            if self._noise is not None and self._noisy_point(events):
+                return
             self._give_up("the probe budget ran out before the tolerance", events)
             return
         if hi is None and lo is not None and self._fallback is None and (
@@ -32,6 +34,40 @@ class BisectionMixin:
                 f"a={lo.a:.6g} at or past it is stable", events)
             return
         self._begin_dwell(self._next_probe(), c.dwell, events)
+
+    def _noisy_point(self, events: list[Event]) -> bool:
+        """Out of probes under sensor noise: publish what the probes show, if anything.
+
+        The honest errors may not allow the tolerance within the budget. With a
+        bracket of sure signs, that bracket is the point (its width the
+        uncertainty); without one, the probes' fitted signs give a bracket whose
+        point is published unconfirmed (its confidence says how unsure). False
+        if no stable probe lies short of an unstable one.
+        """
+        lo, hi = self._lower, self._upper
+        if lo is not None and hi is not None:
+            events.append(Progress(
+                f"b={self._b:g}: the probe budget ran out before the tolerance under sensor "
+                f"noise; the point keeps the bracket [{lo.a:.6g}, {hi.a:.6g}]"))
+            self._bracketed(events)
+            return True
+        finite = [p for p in self._probes if math.isfinite(p.growth_rate)]
+        stable = [p for p in finite if p.growth_rate < 0]
+        growing = [p for p in finite if p.growth_rate > 0]
+        if not stable or not growing:
+            return False
+        lo = lo or max(stable, key=lambda p: p.a * self.config.direction)
+        hi = hi or min(growing, key=lambda p: p.a * self.config.direction)
+        if not self._ahead(hi.a, lo.a):
+            return False
+        self._lower, self._upper = lo, hi
+        self._onset = lo.a - lo.growth_rate * (hi.a - lo.a) / (hi.growth_rate - lo.growth_rate)
+        events.append(Progress(
+            f"b={self._b:g}: the probe budget ran out under sensor noise without sure signs; "
+            f"unconfirmed point a={self._onset:.6g} from [{lo.a:.6g}, {hi.a:.6g}]"))
+        self._finish_point(self._point(amplitude=max(lo.peak, hi.peak), subcritical=False,
+                                       confirmed=False, frequency=hi.frequency), events)
+        return True
 
     def _root_estimate(self) -> float | None:
         """The best estimate of the onset from the probes so far.

@@ -120,6 +120,14 @@ NOISY_KICK_SCALE = 3.0
 NOISY_DWELL = 9.0
 
 
+#: The long dwells only where they can reach the tolerance: noise up to this
+#: fraction of the (scaled) kicked response. Above it (1 % of the cycle amplitude:
+#: 0.2) even 9-time-unit windows leave growth-rate errors of ~0.09 (measured, m =
+#: 40), the tolerance is out of reach and long dwells only use up the time; the
+#: sweep keeps its dwell and, out of probes, publishes the point unconfirmed.
+NOISY_LONG_DWELL_RATIO = 0.05
+
+
 #: Bracket width in the noisy regime, in tolerances. With growth-rate errors of
 #: ~0.01 (h = 0.0005) to ~0.015 (h = 0.001), both ends are sure of their sign
 #: (97.5 %) only ~0.4 to ~1 (0.1 % to 0.25 %) from the onset, where the growth
@@ -128,6 +136,14 @@ NOISY_DWELL = 9.0
 #: the bracket (:meth:`.bisection.BisectionMixin._regression_root`), whose error
 #: stays inside the tolerance; the wider bracket is the honest interval.
 NOISY_TOLERANCE_SCALE = 5.0
+
+
+#: A probe whose response ends larger than it started, with the linear force
+#: ``|a w|`` at SATURATION_FRACTION of ``force_limit`` or more, grew into the
+#: saturation; the fit reads the saturated cycle as neutral (measured: growth
+#: rates of +-0.01 at 12-27 % past the onset with force_limit = 10 and 1 % noise),
+#: so the probe counts as growing at least at its mean rate over the window.
+SATURATION_FRACTION = 0.5
 
 
 #: Frequency (rad per time unit) used to size amplitude blocks before any mode

@@ -13,10 +13,12 @@ from .config import (
     NOISY_DWELL,
     NOISY_KICK_PEAK,
     NOISY_KICK_SCALE,
+    NOISY_LONG_DWELL_RATIO,
     NOISY_RATIO,
     NOISY_TOLERANCE_SCALE,
     PROBE_RESIDUE_FRACTION,
     RESIDUE_FRACTION,
+    SATURATION_FRACTION,
 )
 from .events import Event, GainsCommand, Progress
 
@@ -55,6 +57,16 @@ class Dwell:
     slope: list = field(default_factory=list)
 
 
+def response_amplitude(samples: np.ndarray, noise_std: float) -> float:
+    """Amplitude of the sine whose mean square is that of ``samples`` less the noise's.
+
+    Never below a tenth of the samples' RMS x sqrt(2), so a record drowned in
+    noise keeps a positive amplitude.
+    """
+    mean_square = float(np.mean(samples ** 2))
+    return math.sqrt(2.0 * max(mean_square - noise_std ** 2, mean_square / 100.0))
+
+
 def normal_cdf(z: float) -> float:
     return 0.5 * math.erfc(-z / math.sqrt(2.0))
 
@@ -65,7 +77,8 @@ class ProbingMixin:
     Under sensor noise (a record's white noise above :data:`.config.NOISY_RATIO`
     of its peak) the sweep turns noisy for the rest of the run: larger kicks
     (:data:`.config.NOISY_KICK_PEAK`), longer bisection dwells
-    (:data:`.config.NOISY_DWELL`), a growth-rate error that includes the noise
+    (:data:`.config.NOISY_DWELL`, up to :data:`.config.NOISY_LONG_DWELL_RATIO`),
+    a growth-rate error that includes the noise
     the loop feeds back (:mod:`..analysis.fed_back_noise`) and a bracket of
     :data:`.config.NOISY_TOLERANCE_SCALE` tolerances.
     """
@@ -86,7 +99,7 @@ class ProbingMixin:
                 f"jump_amplitude: back to rest before probing a={a:.6g}"))
             self._begin_after_rest(a, events)
             return
-        if self._noise is not None and self.phase != "approaching":
+        if self._long_dwell and self.phase != "approaching":
             duration = max(duration, NOISY_DWELL)
         events.append(self._command(a, kick_scale=self._kick_scale))
         self._dwell = Dwell(a, duration, start=self._time, kick_scale=self._kick_scale)
@@ -129,22 +142,31 @@ class ProbingMixin:
         noise = white_noise_level(y)
         c = self.config
         # the kicked response is the window's start (its end may have grown or decayed)
-        kicked = float(np.max(np.abs(y[:end, 0])))
+        kicked = response_amplitude(y[:end, 0], noise[0])
         if self._noise is None and noise[0] > NOISY_RATIO * kicked:
             self._noise = tuple(float(v) for v in noise)
             # the kicks from now on: this response brought to the noisy regime's target
             target = NOISY_KICK_PEAK * c.jump_amplitude * dwell.kick_scale / kicked
             self._kick_scale = min(max(target, 1.0), NOISY_KICK_SCALE)
+            response = kicked * self._kick_scale / dwell.kick_scale
+            self._long_dwell = noise[0] <= NOISY_LONG_DWELL_RATIO * response
+        if self._noise is not None:  # the peak of noisy samples overstates the response
+            residue = response_amplitude(y[-end:, 0], noise[0])
         if not modes:
             return Probe(dwell.a, math.nan, math.inf, math.nan, (), peak, residue)
         critical = max(modes, key=lambda m: m.growth_rate)
+        rate = critical.growth_rate
+        if abs(dwell.a) * residue >= SATURATION_FRACTION * c.force_limit and residue > kicked:
+            # the response grew into the actuator's saturation, where the fit reads the
+            # saturated cycle as neutral: it grew, and at least at this rate
+            rate = max(rate, math.log(residue / kicked) / (t[-1] - t[0]))
         mean_square = max(float(np.mean(y[:, 0] ** 2)) - float(noise[0]) ** 2, 0.0)
         error = math.hypot(critical.growth_rate_error, GROWTH_RATE_ERROR_FLOOR)
         if self._noise is not None:
             impulse = c.kick_force * dwell.kick_scale * c.kick_samples * self._period
             error = math.hypot(error, fed_back_noise_growth_error(
                 (dwell.a, self._b), noise, self._period, t[-1] - t[0], impulse))
-        return Probe(dwell.a, critical.growth_rate, error, critical.frequency, modes, peak,
+        return Probe(dwell.a, rate, error, critical.frequency, modes, peak,
                      residue, mean_square)
 
     def _bracket_tolerance(self) -> float:

@@ -112,6 +112,7 @@ class SweepScheduler(ProbingMixin, ApproachMixin, BisectionMixin, ConfirmationMi
         self._needs_rest = False
         self._noise: tuple[float, float] | None = None  # white noise on (w, w'), once noisy
         self._kick_scale = 1.0  # of config.kick_force, for the probes
+        self._long_dwell = False  # bisection probes of NOISY_DWELL, once noisy
         self._rest_block = 1
         self._enabled = False
         self._rest_peak = 0.0
