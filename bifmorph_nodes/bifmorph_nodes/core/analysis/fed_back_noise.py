@@ -35,10 +35,11 @@ from ..validation import ParameterError, require_positive
 RANDOM_WALK_SLOPE_FACTOR = math.sqrt(0.6)
 #: How much more the pencil's growth rate scatters than the random-walk slope
 #: alone (it also fits the pair's second mode and the amplitudes). Measured
-#: against the exact sampled-loop eigenvalues (m = 80, h = 0.0005 and 0.001,
-#: b = 0, 0.1 % short of and past the onset, kicked |w| ~ 3e-3, 9 time units,
-#: see tests/core/test_fed_back_noise.py): the RMS error over seeds is 1.0-1.6
-#: times the random-walk slope error.
+#: against the exact sampled-loop eigenvalues (m = 80, h = 0.0005, b = 0, noise
+#: 6.4e-5, kick 2.5, 9 time units, 12 seeds): RMS errors of 0.0145 at 0.1 % short
+#: of the onset and 0.0082 at 0.1 % past, against a random-walk slope error of
+#: 0.0069 (2.1 and 1.2 times); the one-mode loop of tests/core/test_fed_back_noise.py
+#: scatters by 1.2 times. With the bootstrap term added the stated error covers.
 PENCIL_EXCESS = 1.6
 
 
