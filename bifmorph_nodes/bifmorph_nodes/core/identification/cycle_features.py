@@ -32,6 +32,16 @@ the change of ``a`` (both follow ``a`` along the healthy dependence
 ``F - (dF/da) a``: shift ``dF - (dF/da) da``, noise without the ``sigma_a``
 term, independent of ``a``'s error. The rule and the Cramer-Rao gain of
 :func:`feature_table` use that part (for ``a``, ``a`` itself).
+
+Measured (m = 80, b = 0, station 1/2, the nodes' loop, 10 % on one section,
+k = 3; ``feature_table`` at x = 1/8 ... 7/8, 16 min here): the amplitude is
+0.06560 healthy and moves +0.31 % for x = 1/4, but the sweep's rule reads
+0.06348 (-3.2 %: the jump's overshoot), so off the node it stays below
+0.13 sigma; on the node (+10.8 %) it enters at 4.6 sigma, beside a at 390.
+The frequency's raw shift for x = 1/4 (-0.045, 9.8 sigma) is 96 % that of
+``a``; beyond ``a`` it is 1.4 sigma there, but 4.7-23 sigma at x = 3/8, 0.45,
+5/8, 3/4, 7/8, where ``a`` is weakest (x = 0.45: ``a`` 1.0 sigma, frequency
+14): one point's level sd at x = 0.45 goes from 0.099 (``a``) to 0.007.
 """
 from __future__ import annotations
 
