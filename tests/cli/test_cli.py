@@ -297,7 +297,8 @@ def test_paper_figures_15_and_16_show_the_cycles_the_text_describes(paper_quick)
         amplitude = record["amplitude"][record["b"].index(0.0)]
         assert np.abs(w).max() == pytest.approx(amplitude, rel=2e-3), name
         assert 25.0 < np.abs(dw).max() / amplitude < 45.0, name   # omega ~ 32
-        assert np.hypot(w[-1] - w[0], (dw[-1] - dw[0]) / 32.0) < 0.1 * amplitude, name
+        # closed: one period of the cycle's own, to a step (omega dt = 0.064)
+        assert np.hypot(w[-1] - w[0], (dw[-1] - dw[0]) / 32.0) < 0.05 * amplitude, name
 
 
 # -- bad input -----------------------------------------------------------------------

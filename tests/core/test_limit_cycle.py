@@ -89,6 +89,10 @@ def test_sampled_cycle_matches_the_controller_loop(plant, sampled):
     central = (cycle.displacement[2:] - cycle.displacement[:-2]) / (2 * LOOP.period)
     np.testing.assert_allclose(cycle.velocity[1:-1], central,
                                atol=0.01 * np.abs(cycle.velocity).max())
+    # over the cycle's own period it closes to within a sample (omega h = 0.016)
+    gap = np.hypot(cycle.displacement[-1] - cycle.displacement[0],
+                   (cycle.velocity[-1] - cycle.velocity[0]) / cycle.frequency)
+    assert gap < 0.02 * cycle.amplitude
 
 
 def test_onset_frequency_is_the_frequency_the_simulation_grows_with(plant, continuous):

@@ -88,7 +88,8 @@ class LimitCycle:
         transient (NaN if it never fires): its difference from ``amplitude``
         is the reading error of a sweep point.
     displacement, velocity : ndarray
-        ``w(x_s)`` and ``dw/dtau(x_s)`` over the last cycle period (Fig. 16).
+        ``w(x_s)`` and ``dw/dtau(x_s)`` over one more period of the cycle
+        (its own frequency's, to the nearest sample: a closed loop, Fig. 16).
     history : tuple of float
         The peak of every window.
     """
@@ -242,11 +243,13 @@ def cycle_past(plant, point: BoundaryPoint, law: FeedbackLaw = DEFAULT_LAW, *,
             settled = True
             break
     record = record[:len(history) * window]
-    last = record[-window:]
-    # one more period for the portrait, with the velocity at the sensor
-    portrait = np.empty((period_samples + 1, 2))
-    for k in range(period_samples + 1):
+    frequency = zero_crossing_frequency(record[-window:], stepper.dt)
+    # one more period of the cycle's own (a closed portrait), with the velocity at the sensor
+    cycle_samples = (int(round(2 * math.pi / frequency / stepper.dt)) if frequency > 0
+                     else period_samples)
+    portrait = np.empty((cycle_samples + 1, 2))
+    for k in range(cycle_samples + 1):
         portrait[k] = stepper.advance(), stepper.velocity()
-    return LimitCycle(point, a, history[-1], zero_crossing_frequency(last, stepper.dt),
-                      settled, len(record) * stepper.dt, sweep_reading(record, period_samples),
-                      portrait[:, 0], portrait[:, 1], tuple(history))
+    return LimitCycle(point, a, history[-1], frequency, settled, len(record) * stepper.dt,
+                      sweep_reading(record, period_samples), portrait[:, 0], portrait[:, 1],
+                      tuple(history))
