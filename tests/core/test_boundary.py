@@ -13,11 +13,11 @@ import pytest
 
 from bifmorph_nodes.core.analysis.boundary import (
     BoundaryPoint,
-    continue_boundary,
     first_instability,
     hopf_point,
     pitchfork_point,
 )
+from bifmorph_nodes.core.analysis.continuation import continue_boundary
 from bifmorph_nodes.core.analysis.stability import (
     ContinuousLoop,
     SampledLoop,

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from bifmorph_nodes.core.analysis.boundary import continue_boundary, hopf_point, pitchfork_point
+from bifmorph_nodes.core.analysis.boundary import hopf_point, pitchfork_point
+from bifmorph_nodes.core.analysis.continuation import continue_boundary
 from bifmorph_nodes.core.analysis.criticality import (
     DEFAULT_BETA,
     DEFAULT_FORCE_LIMIT,

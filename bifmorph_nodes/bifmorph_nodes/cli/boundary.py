@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.analysis.boundary import continue_boundary, hopf_point, pitchfork_point
+from ..core.analysis.boundary import hopf_point, pitchfork_point
+from ..core.analysis.continuation import continue_boundary
 from ..core.validation import ConvergenceError, require_int, require_real, require_sorted_finite
 from ._common import (
     add_json_argument,

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.analysis.boundary import continue_boundary, hopf_point
+from ..core.analysis.boundary import hopf_point
+from ..core.analysis.continuation import continue_boundary
 from ..core.analysis.limit_cycle import cycle_past
 from ..core.analysis.stability import SampledLoop
 from ..core.identification import PAPER_SIGMA_A, PAPER_TRUE_K, monte_carlo_two_dof

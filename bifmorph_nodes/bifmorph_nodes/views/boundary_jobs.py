@@ -42,7 +42,7 @@ class BoundaryRequest:
 
 def compute_boundary(request: BoundaryRequest) -> list[tuple[float, float]]:
     """The Hopf boundary ``[(a, b), ...]`` for the request, from the core (slow: seconds+)."""
-    from ..core.analysis.boundary import continue_boundary
+    from ..core.analysis.continuation import continue_boundary
     from ..core.analysis.stability import ContinuousLoop, SampledLoop
     from ..core.models.panel import PanelModel, PanelParameters, section_damage
 

@@ -138,7 +138,7 @@ def classify_hopf(plant, point: BoundaryPoint,
         Its ``nonlinear_acceleration`` must be odd (no quadratic terms).
     point : BoundaryPoint
         A Hopf point of the :class:`.stability.ContinuousLoop` (from
-        :func:`.boundary.hopf_point` or :func:`.boundary.continue_boundary`).
+        :func:`.boundary.hopf_point` or :func:`.continuation.continue_boundary`).
     law : FeedbackLaw, optional
         Supplies ``beta`` and ``cubic_output`` (default: linear feedback);
         ``a``, ``b`` are taken from ``point``.

@@ -32,7 +32,7 @@ from ..validation import (
     require_positive,
     require_real,
 )
-from .boundary import BoundaryPoint, _scan, _solve_crossing, _static_scale, pitchfork_point
+from .boundary import BoundaryPoint, _scan, _solve_crossing, pitchfork_point, static_scale
 from .stability import (
     CONTINUOUS,
     Loop,
@@ -87,7 +87,7 @@ def first_boundary(plant, b: float, loop: Loop = CONTINUOUS, *, direction: int =
     mats = loop_matrices(plant, loop)
     b = require_real("b", b)
     direction = require_choice("direction", direction, (-1, 1))
-    scale = _static_scale(mats)
+    scale = static_scale(mats)
     limit = 1e4 * scale if a_limit is None else require_positive("a_limit", a_limit)
     try:
         pitchfork = pitchfork_point(plant, b, loop)
