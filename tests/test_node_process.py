@@ -239,7 +239,9 @@ def test_interrupt_raises_and_kills_when_sigint_is_ignored(node_process, tmp_pat
 def test_context_manager_stops_the_process(tmp_path, ros_domain_id):
     with NodeProcess(write_script(tmp_path, 'talker', TALKER),
                      log_path=tmp_path / 'cm.log') as talker:
-        talker.wait_for_graph('probe_talker', timeout=20.0)
+        # its last service up: the constructor has returned (a SIGINT while rclpy builds the
+        # parameter services shuts the context under it: RCLError, exit 1, seen once)
+        talker.wait_for_graph('probe_talker', services=['/ping'], timeout=20.0)
         pid = talker.pid
     assert not talker.running
     assert talker.returncode == 0
