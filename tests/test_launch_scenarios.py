@@ -127,6 +127,16 @@ def test_launch_file_stops_on_an_unknown_scenario(launch_file):
         opaque.kwargs["function"]({"scenario": "bogus"})
 
 
+def test_launch_gives_each_node_the_launchers_grace_before_escalating(launch_file):
+    """launch's sigterm/sigkill timeouts (default 5 s) are the launcher's ``STOP_GRACE``,
+    longer than the 4 s a node's exit alone took at load > 20."""
+    from bifmorph_nodes.tools.launcher import STOP_GRACE
+    declared = {a.args[0]: a.kwargs.get("default_value")
+                for a in launch_file.generate_launch_description().args[0][:-1]}
+    assert float(declared["sigterm_timeout"]) == float(declared["sigkill_timeout"]) \
+        == STOP_GRACE >= 10.0
+
+
 def test_launcher_refuses_an_unknown_scenario_before_starting_anything(capsys):
     from bifmorph_nodes.tools import launcher
     with pytest.raises(SystemExit) as exit_:

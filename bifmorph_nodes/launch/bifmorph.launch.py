@@ -16,6 +16,7 @@ from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from bifmorph_nodes.tools.launcher import STOP_GRACE
 from bifmorph_nodes.tools.scenarios import installed_config_dir, scenario_files
 
 NODE_SET = ('recorder', 'monitor', 'detector', 'scheduler', 'controller', 'plant')
@@ -43,4 +44,10 @@ def generate_launch_description():
     arguments += [DeclareLaunchArgument(name, default_value='true',
                                         description=f'start the {name} node')
                   for name in NODE_SET]
+    # Ctrl-C: a loaded machine needs more than launch's default 5 s to finish a node
+    arguments += [DeclareLaunchArgument(
+        timeout, default_value=str(STOP_GRACE),
+        description=f'seconds a node gets to exit before {signal} after Ctrl-C')
+        for timeout, signal in (('sigterm_timeout', 'SIGTERM'),
+                                ('sigkill_timeout', 'SIGKILL'))]
     return LaunchDescription([*arguments, OpaqueFunction(function=_nodes)])

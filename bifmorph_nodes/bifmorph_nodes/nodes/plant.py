@@ -406,11 +406,14 @@ class PlantNode(Node):
             return
         force = command.force
         station = command.station_position
-        if not math.isfinite(force) or station_index(self._cfg["stations"], station) is None:
+        # the active station first: the station list is scanned only for a move
+        moving = not same_station(station, self._station)
+        if not math.isfinite(force) or (
+                moving and station_index(self._cfg["stations"], station) is None):
             self._counts["rejected"] += 1
-            force, station = 0.0, self._station
+            force, moving = 0.0, False
         self._last_command_wall = time.monotonic()
-        if not same_station(station, self._station):
+        if moving:
             self._move_to_station(station)
         if self._real_time:
             self._force, self._answered = force, True

@@ -40,8 +40,11 @@ from .testing import resolve_executable, ros_arguments
 NODE_SET = ("recorder", "monitor", "detector", "scheduler", "controller", "plant")
 #: Nodes stopped before the others: the loop's source.
 STOP_FIRST = ("plant",)
-#: Seconds a node gets to exit after SIGINT before SIGTERM, then SIGKILL.
-STOP_GRACE = 5.0
+#: Seconds a node gets to exit after SIGINT before SIGTERM, then as long before SIGKILL.
+#: Measured on 2 cores at load > 20: the plant's interpreter finalization alone took 4 s
+#: after its last log line, beyond launch's default 5 s; a node that exits sooner waits
+#: for nothing (the ros2 launch file gives launch's sigterm/sigkill timeouts this value).
+STOP_GRACE = 20.0
 
 
 def config_path(name: str) -> Path:
