@@ -81,14 +81,26 @@ def test_ctrl_c_twice_stops_every_node_quietly_and_the_bag_is_finished(
     assert summary.message_count > 0
 
 
-#: A node that presses Ctrl-C twice inside its own timer callback, run by run_node.
+#: A node that presses Ctrl-C twice inside its own timer callback, run as a console
+#: script is (exit_after); it says when atexit runs and when the interpreter tears down
+#: its modules (the 2-4 s under load that exit_after skips).
 SELF_INTERRUPTING = f"""#!{sys.executable}
+import atexit
 import os
 import signal
 
 from rclpy.node import Node
 
-from bifmorph_nodes.ros.node_main import run_node
+from bifmorph_nodes.ros.node_main import exit_after
+
+
+class Teardown:
+    def __del__(self):
+        print("interpreter teardown", flush=True)
+
+
+TEARDOWN = Teardown()
+atexit.register(print, "atexit handlers ran", flush=True)
 
 
 class SelfInterrupting(Node):
@@ -102,7 +114,7 @@ class SelfInterrupting(Node):
         print("callback finished", flush=True)
 
 
-raise SystemExit(run_node(SelfInterrupting))
+exit_after(SelfInterrupting)
 """
 
 
@@ -117,3 +129,5 @@ def test_ctrl_c_inside_a_callback_is_no_exception(node_process, tmp_path, execut
     log = process.log()
     assert "callback finished" in log
     assert not any(word in log for word in NOISE), log
+    # exit code 0 after the atexit handlers, without the interpreter's teardown
+    assert "atexit handlers ran" in log and "interpreter teardown" not in log, log

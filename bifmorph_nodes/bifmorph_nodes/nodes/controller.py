@@ -31,7 +31,7 @@ from ..core.loop.feedback import FeedbackLaw
 from ..core.validation import ParameterError, require_range
 from ..ros import topics
 from ..ros.conversions import command_to_wire, law_from_gains
-from ..ros.node_main import run_node
+from ..ros.node_main import exit_after
 from ..ros.parameters import ParameterSpec, ParameterTable
 from ..ros.wire import SAMPLE
 
@@ -171,7 +171,7 @@ class ControllerNode(Node):
 
 def main(args=None):
     """Console script ``controller``."""
-    raise SystemExit(run_node(ControllerNode, args))
+    exit_after(ControllerNode, args)
 
 
 if __name__ == "__main__":

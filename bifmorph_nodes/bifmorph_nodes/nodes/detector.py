@@ -71,7 +71,7 @@ from ..ros.conversions import (
     failed_estimate_msg,
     station_observation_from_msg,
 )
-from ..ros.node_main import run_node
+from ..ros.node_main import exit_after
 from ..ros.panel_parameters import panel_parameter_specs, panel_parameters
 from ..ros.parameters import ParameterSpec, ParameterTable
 
@@ -346,7 +346,7 @@ class DetectorNode(Node):
 
 def main(args=None):
     """Console script ``detector``."""
-    raise SystemExit(run_node(DetectorNode, args))
+    exit_after(DetectorNode, args)
 
 
 if __name__ == "__main__":

@@ -71,7 +71,7 @@ from ..core.validation import (
     require_sorted_finite,
 )
 from ..ros import topics
-from ..ros.node_main import run_node
+from ..ros.node_main import exit_after
 from ..ros.panel_parameters import PANEL_ROWS, panel_parameter_specs, panel_parameters
 from ..ros.parameters import ParameterSpec, ParameterTable
 from ..ros.wire import COMMAND, SAMPLE
@@ -549,8 +549,9 @@ class MonitorNode(Node):
             super().destroy_node()
 
 
-def main(args=None) -> int:
-    return run_node(MonitorNode, args)
+def main(args=None):
+    """Console script ``monitor``."""
+    exit_after(MonitorNode, args)
 
 
 if __name__ == "__main__":

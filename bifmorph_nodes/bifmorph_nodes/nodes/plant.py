@@ -70,7 +70,7 @@ from ..core.validation import (
 )
 from ..ros import topics
 from ..ros.conversions import damage_regions_from_msgs
-from ..ros.node_main import run_node
+from ..ros.node_main import exit_after
 from ..ros.panel_parameters import panel_parameter_specs, panel_parameters
 from ..ros.parameters import ParameterSpec, ParameterTable
 from ..ros.trace import TraceBuffer
@@ -553,7 +553,7 @@ class PlantNode(Node):
 
 def main(args=None):
     """Console script ``plant``."""
-    raise SystemExit(run_node(PlantNode, args))
+    exit_after(PlantNode, args)
 
 
 if __name__ == "__main__":

@@ -46,7 +46,7 @@ from ..bag.writer import (
     default_bag_name,
 )
 from ..core.validation import ParameterError, require_positive
-from ..ros.node_main import run_node
+from ..ros.node_main import exit_after
 from ..ros.parameters import ParameterSpec, ParameterTable
 
 #: Seconds the writer thread sleeps when its queue is empty: at ~3000 msg/s
@@ -190,7 +190,8 @@ class RecorderNode(Node):
         self._thread = _WriterThread(self._writer, self._queue, config.chunk_interval)
         self._thread.start()
         self._counters: dict[str, TopicCounter] = {}
-        self._raw_subscriptions: dict[str, object] = {}
+        #: topic -> (its raw subscription, the function that takes what it holds)
+        self._raw_subscriptions: dict[str, tuple] = {}
         self._skipped: set[str] = set()
         self._started = time.monotonic()
         self._last_status = (self._started, 0)
@@ -248,17 +249,22 @@ class RecorderNode(Node):
                     sequence))
             observe(sequence)
 
-        def on_message(data: bytes, info: dict) -> None:
-            record(data, info)
-            # Take what else is waiting now: one executor round per message
-            # would cost a wait-set rebuild per message.
+        def take_waiting(limit: int | None) -> None:
+            """Record what the reader holds already (at most ``limit`` messages)."""
             handle = subscription.handle
             with handle:
-                for _ in range(DRAIN_BATCH):
+                while limit is None or limit > 0:
                     taken = handle.take_message(msg_class, True)
                     if taken is None:
                         break
                     record(*taken)
+                    limit = None if limit is None else limit - 1
+
+        def on_message(data: bytes, info: dict) -> None:
+            record(data, info)
+            # Take what else is waiting now: one executor round per message
+            # would cost a wait-set rebuild per message.
+            take_waiting(DRAIN_BATCH)
 
         events = SubscriptionEventCallbacks(message_lost=lambda event: counter.lost(
             event.total_count_change))
@@ -266,7 +272,7 @@ class RecorderNode(Node):
         subscription = self.create_subscription(
             msg_class, topic, on_message, request_for_offers(offers, depth), raw=True,
             event_callbacks=events)
-        self._raw_subscriptions[topic] = subscription
+        self._raw_subscriptions[topic] = (subscription, take_waiting)
         self.get_logger().info(f"recording {topic} ({type_name})")
 
     # -- status ---------------------------------------------------------------------
@@ -292,7 +298,12 @@ class RecorderNode(Node):
     def destroy_node(self):
         if not self._closed:
             self._closed = True
-            for subscription in self._raw_subscriptions.values():
+            # what arrived before the stop but was not taken yet goes in the file too
+            for topic, (subscription, take_waiting) in self._raw_subscriptions.items():
+                try:
+                    take_waiting(None)
+                except Exception as error:  # noqa: BLE001 - the file is finished regardless
+                    self.get_logger().warning(f"{topic}: last messages not taken: {error}")
                 self.destroy_subscription(subscription)
             self._thread.stop()
             received, dropped = self._totals()
@@ -310,7 +321,7 @@ class RecorderNode(Node):
 
 def main(args=None):
     """Console script ``recorder``."""
-    raise SystemExit(run_node(RecorderNode, args))
+    exit_after(RecorderNode, args)
 
 
 if __name__ == "__main__":

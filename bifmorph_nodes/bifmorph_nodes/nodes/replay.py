@@ -32,7 +32,7 @@ from ..bag.ros_qos import offer_from_recorded
 from ..bag.selection import TopicSelection
 from ..core.validation import ParameterError, require_positive
 from ..ros import topics
-from ..ros.node_main import run_node
+from ..ros.node_main import exit_after
 from ..ros.parameters import ParameterSpec, ParameterTable
 from .recorder import message_class
 
@@ -186,7 +186,7 @@ class ReplayNode(Node):
 
 def main(args=None):
     """Console script ``replay``."""
-    raise SystemExit(run_node(ReplayNode, args))
+    exit_after(ReplayNode, args)
 
 
 if __name__ == "__main__":

@@ -75,7 +75,7 @@ from ..core.loop.feedback import FeedbackLaw
 from ..core.validation import BifmorphError, ParameterError, require_int
 from ..ros import topics
 from ..ros.conversions import gains_to_msg, measured_point_to_msg
-from ..ros.node_main import run_node
+from ..ros.node_main import exit_after
 from ..ros.parameters import ParameterSpec, ParameterTable
 
 #: Samples held while waiting for the controller to confirm new gains; past
@@ -485,7 +485,7 @@ class SchedulerNode(Node):
 
 def main(args=None):
     """Console script ``scheduler``."""
-    raise SystemExit(run_node(SchedulerNode, args))
+    exit_after(SchedulerNode, args)
 
 
 if __name__ == "__main__":

@@ -11,13 +11,22 @@ second Ctrl-C inside pybind11 aborted the process (exit -6) or cut
 further Ctrl-C are ignored. Stopping takes at most one callback plus
 :data:`SIGNAL_POLL`; exit code 0. An invalid start-up parameter ends the
 process with exit code 2 and one line.
+
+A console script ends with :func:`exit_after`: once the node is destroyed and
+rclpy shut down (files finished, logging flushed), the atexit handlers run and
+the process exits without the interpreter's teardown of its C extensions
+(rclpy, Fast DDS, numba), which took 2-4 s after the last Python line on this
+2-core machine under load (0.1-0.2 s without it), beyond the 2 s a node has to
+exit and launch's 5 s before SIGTERM.
 """
 from __future__ import annotations
 
+import atexit
 import os
 import signal
 import sys
 import threading
+from typing import NoReturn
 
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -73,3 +82,12 @@ def run_node(node_class, args=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def exit_after(node_class, args=None) -> NoReturn:
+    """Run ``node_class`` (:func:`run_node`) and end the process with its exit code."""
+    code = run_node(node_class, args)
+    atexit._run_exitfuncs()  # what interpreter exit would run first (e.g. Rerun's flush)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
