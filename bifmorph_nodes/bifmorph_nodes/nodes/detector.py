@@ -29,7 +29,11 @@ every ``map_every`` points (0: only at the plan's end): which maps are made
 depends on the points alone, never on timing. The fits run in order on one
 mapping thread, so the executor goes on taking points and estimating meanwhile
 (a fit in progress at shutdown is abandoned). A fit that fails publishes
-``STATUS_FAILED`` with the reason.
+``STATUS_FAILED`` with the reason. With ``map_features`` the Hopf points'
+limit-cycle amplitude and onset frequency are observations of the map where
+their sensitivity exceeds their noise (:class:`core.identification.cycle_features.FeatureModel`;
+settled-cycle simulations per station, b and candidate: seconds each at m = 8,
+minutes at m = 80).
 """
 from __future__ import annotations
 
@@ -59,6 +63,7 @@ from ..core.identification import (
     compare_boundaries,
     flag_unconfirmed,
 )
+from ..core.identification.cycle_features import FeatureModel
 from ..core.identification.damage_map import MAX_DAMAGES, DamageMapper
 from ..core.identification.station_predictions import PanelBoundaryModel
 from ..core.loop.controller import same_station
@@ -97,6 +102,9 @@ PARAMETERS = (
                   "made when the scheduler's plan is done; 0: only then", low=0, high=1000),
     ParameterSpec("map_max_damages", MAX_DAMAGES, "most simultaneous damages the damage map "
                   "fits (count); 0: healthy map only", low=0, high=5),
+    ParameterSpec("map_features", False, "the damage map also fits the Hopf points' limit-"
+                  "cycle amplitude and onset frequency where they carry information (a "
+                  "settled-cycle simulation per station, b and candidate)"),
 )
 
 
@@ -157,6 +165,7 @@ class MapJob:
     max_damages: int
     points: tuple
     observations: tuple
+    features: bool = False
 
 
 def control_period(points: list[BoundaryPoint], product: str = "estimate") -> float:
@@ -268,7 +277,8 @@ class DetectorNode(Node):
         self._mapped = count
         points = [self._points[key] for key in self._observations]
         self._map_jobs.put(MapJob(self._cfg["panel"], self._cfg["map_max_damages"],
-                                  tuple(points), tuple(self._observations.values())))
+                                  tuple(points), tuple(self._observations.values()),
+                                  self._cfg["map_features"]))
 
     def _mapping_thread(self) -> None:
         """Fit the queued maps in order and publish each (or its failure)."""
@@ -280,11 +290,15 @@ class DetectorNode(Node):
             started = time.monotonic()
             scenario, count = job.points[-1].scenario, len(job.observations)
             try:
-                key = (control_period(job.points, "damage map"), job.panel, job.max_damages)
+                key = (control_period(job.points, "damage map"), job.panel, job.max_damages,
+                       job.features)
                 if key != mapper_key:  # one mapper per loop and panel, kept for its caches
+                    loop = points_loop(key[0])
+                    model = PanelBoundaryModel(job.panel, loop)
                     mapper_key, mapper = key, DamageMapper(
-                        PanelBoundaryModel(job.panel, points_loop(key[0])),
-                        max_damages=job.max_damages)
+                        model, max_damages=job.max_damages,
+                        features=FeatureModel(job.panel, model.locations, loop=loop)
+                        if job.features else None)
                 msg = damage_map_to_msg(mapper.fit(job.observations), scenario=scenario)
             except BifmorphError as error:  # a fit that fails says so, and the detector goes on
                 msg = failed_damage_map_msg(str(error), scenario=scenario, points_used=count)

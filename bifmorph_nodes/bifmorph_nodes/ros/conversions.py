@@ -89,7 +89,8 @@ def station_observation_from_msg(msg: BoundaryPointMsg, name: str = "point"
     """The damage map's observation of a ``BoundaryPoint`` message (validated).
 
     The core's rule for the bracket (:func:`core.identification.as_observations`);
-    the station is ``station_position`` (0.5 in messages recorded before stations).
+    the station is ``station_position`` (0.5 in messages recorded before stations);
+    ``amplitude`` and ``frequency`` go with it (the map's post-bifurcation features).
 
     Raises
     ------
@@ -103,7 +104,8 @@ def station_observation_from_msg(msg: BoundaryPointMsg, name: str = "point"
                              f"KIND_PITCHFORK = {BoundaryPointMsg.KIND_PITCHFORK})")
     view = SimpleNamespace(a=msg.a, b=msg.b, a_lower=msg.a_lower, a_upper=msg.a_upper,
                            confidence_level=msg.confidence_level, confirmed=msg.confirmed,
-                           station=msg.station_position, kind=kind)
+                           station=msg.station_position, kind=kind, amplitude=msg.amplitude,
+                           frequency=msg.frequency, subcritical=msg.subcritical)
     return station_observations([view], name)[0]
 
 

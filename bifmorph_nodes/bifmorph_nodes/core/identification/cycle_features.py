@@ -337,3 +337,128 @@ def feature_table(locations, *, baseline: PanelParameters = PAPER_PANEL, b: floa
         rows.append(FeatureRow(float(x), shift, {f: sigma.value(f) for f in FEATURES}, beyond,
                                dict(own), ratio, enters, level_std))
     return tuple(rows)
+
+
+#: The features a damage map can take beside ``a`` (:class:`FeatureModel`).
+MAP_FEATURES = ("amplitude", "frequency")
+
+
+@dataclass(frozen=True, eq=False)
+class FeatureObservation:
+    """One feature of one point as a linear observation of the levels, beyond ``a``.
+
+    The observation is ``F - slope * a`` of the measured ``F`` and ``a``
+    (the part of ``F`` independent of ``a``'s error, module docstring); the
+    model predicts ``healthy + gradient @ levels``.
+
+    Attributes
+    ----------
+    feature : str
+        One of :data:`MAP_FEATURES`.
+    healthy : float
+        ``F0 - slope * a0`` of the healthy panel.
+    slope : float
+        ``dF / d a`` along the healthy dependence.
+    gradient : ndarray (candidates,)
+        ``d (F - slope * a) / d level_j``: secant sensitivities over the
+        reference level (:func:`feature_sensitivities`).
+    sigma : float
+        Its standard deviation (``FeatureNoise.beyond_a``).
+    entered_at : tuple of float
+        Candidates where the rule :func:`feature_enters` holds; the feature is
+        an observation only if this is not empty.
+    """
+
+    feature: str
+    healthy: float
+    slope: float
+    gradient: np.ndarray
+    sigma: float
+    entered_at: tuple[float, ...]
+
+    def observed(self, value: float, a: float) -> float:
+        """The observation of a measured feature ``value`` at the measured ``a``."""
+        return value - self.slope * a
+
+
+class FeatureModel:
+    """The post-bifurcation features of a station's Hopf points as observations of a map.
+
+    For one ``(station, kind, b)`` it gives each of ``features`` as a
+    :class:`FeatureObservation` over the candidates (cached). Pitchfork
+    points have none: their onset frequency is 0 by definition, and under
+    the supercritical design the sweep reads no settled branch.
+
+    Parameters
+    ----------
+    baseline_params : PanelParameters
+        The healthy panel (its station is replaced by each point's).
+    candidate_locations : sequence of float
+        The map's candidates (those of its :class:`.station_predictions.PanelBoundaryModel`).
+    loop : ContinuousLoop or SampledLoop
+        The points' loop.
+    law : FeedbackLaw
+        The sweep's nonlinear design (sets the cycle).
+    features : sequence of str
+        Which of :data:`MAP_FEATURES` to offer.
+    level, k : float
+        The rule's reference level and factor (:data:`REFERENCE_LEVEL`,
+        :data:`.panel_fit.IDENTIFIABILITY_FACTOR`).
+    sensor_noise, fit_frequency_error : float
+        As :func:`feature_noise` (the frequency's error must be > 0: it weighs the
+        observation).
+
+    Notes
+    -----
+    Cost: one settled-cycle simulation per ``(station, b)`` and one per candidate
+    (m = 8: ~5 s and ~3 s each here; m = 80: minutes each, module docstring).
+    """
+
+    def __init__(self, baseline_params: PanelParameters, candidate_locations, *,
+                 loop=NODES_LOOP, law: FeedbackLaw = DEFAULT_LAW,
+                 features=MAP_FEATURES, level: float = REFERENCE_LEVEL,
+                 k: float = IDENTIFIABILITY_FACTOR, sensor_noise: float = 0.0,
+                 fit_frequency_error: float = FIT_FREQUENCY_ERROR):
+        if not isinstance(baseline_params, PanelParameters):
+            raise ParameterError(
+                f"baseline_params must be PanelParameters, got {baseline_params!r}")
+        self.params = baseline_params
+        self.locations = tuple(float(x) for x in candidate_locations)
+        self.loop = require_loop(loop)
+        self.law = _require_law(law)
+        self.features = tuple(features)
+        for name in self.features:
+            if name not in MAP_FEATURES:
+                raise ParameterError(f"features must be among {MAP_FEATURES}, got {name!r}")
+        self.level = require_range("level", level, 0.0, 1.0, low_open=True, high_open=True)
+        self.k = require_positive("k", k)
+        self._noise = {
+            "sensor_noise": require_positive("sensor_noise", sensor_noise, allow_zero=True),
+            "fit_frequency_error": require_positive("fit_frequency_error", fit_frequency_error)}
+        self._cache: dict = {}
+
+    def observations(self, station: float, kind: str, b: float) -> dict:
+        """``feature -> FeatureObservation`` of one point (empty for a pitchfork)."""
+        if kind != "hopf" or not self.features:
+            return {}
+        key = (float(station), float(b))
+        if key not in self._cache:
+            self._cache[key] = self._solve(*key)
+        return self._cache[key]
+
+    def _solve(self, station: float, b: float) -> dict:
+        baseline = replace(self.params, sensor_location=station, actuator_location=station)
+        healthy, table = feature_sensitivities(self.locations, baseline=baseline, b=b,
+                                               level=self.level, loop=self.loop, law=self.law)
+        sigma = feature_noise(healthy, **self._noise).beyond_a
+        slopes = {"amplitude": healthy.amplitude_slope, "frequency": healthy.frequency_slope}
+        a_column = table[:, FEATURES.index("a")]
+        out = {}
+        for name in self.features:
+            slope = slopes[name]
+            gradient = table[:, FEATURES.index(name)] - slope * a_column
+            entered = tuple(x for x, g in zip(self.locations, gradient, strict=True)
+                            if feature_enters(g * self.level, sigma[name], self.k))
+            out[name] = FeatureObservation(name, healthy.value(name) - slope * healthy.a,
+                                           slope, gradient, sigma[name], entered)
+        return out

@@ -41,6 +41,16 @@ into one estimate over the candidate nodes:
    final residual, with the Cramer-Rao std ``1 / sqrt(F_jj)`` of the Fisher
    matrix ``F = S^T W S`` at the fitted state. Rule: a candidate is
    *identifiable* when that std is at most :data:`IDENTIFIABLE_LEVEL_STD`.
+5. **Post-bifurcation features** (issue 15 item 3, with a
+   :class:`.cycle_features.FeatureModel`): a Hopf point's measured limit-cycle
+   amplitude and onset frequency are extra rows of every fit above, each as
+   its part beyond ``a`` (``F - (dF/da) a``, an error independent of ``a``'s)
+   with its own sigma, linear in the levels (secant sensitivities at the
+   reference level). A feature of a point is a row exactly where the rule
+   :func:`.cycle_features.feature_enters` holds at some candidate (its shift
+   for 10 % there beyond ``k = 3`` sigmas); elsewhere it is left out and the
+   fit is the one without it. Every row adds a degree of freedom to the
+   chi-square tests. The result lists the features used.
 """
 from __future__ import annotations
 
@@ -59,6 +69,7 @@ from ..validation import (
     require_positive,
     require_range,
 )
+from .cycle_features import MAP_FEATURES, FeatureModel
 from .panel_fit import MAX_REFINE_LEVEL, MODEL_ERROR, SET_CONFIDENCE, TIE_CHI2
 from .results import DETECTION_Z, LEVEL_MAX, location_ranges
 from .station_predictions import (
@@ -144,18 +155,21 @@ class DamageMapResult:
     chi2 : float
         Weighted misfit of the selected nonlinear fit.
     dof : int
-        ``points_used - 2 * len(damages)`` (at least 1).
+        ``points_used + len(features_used) - 2 * len(damages)`` (at least 1).
     fit_probability : float
         Chi-square tail probability of ``chi2`` (small: the model misfits).
     selection : tuple of (int, float)
         ``(K, chi2)`` of the best refined fit for every ``K`` tried.
+    features_used : tuple of (int, str)
+        ``(point index, feature)`` of every post-bifurcation feature that was a
+        row of the fit (module notes, item 5).
     low_confidence : bool
         The selected fit is rejected (misfit), a model solve in its location
         profile failed (consistent locations may be missing; failed solves of
         alternative supports in the search are only named in the summary), or
         a found damage sits where the map is not identifiable.
     residual : float
-        rms misfit in units of ``a``.
+        rms misfit of the points' ``a``.
     summary : str
         One human sentence.
     """
@@ -176,6 +190,7 @@ class DamageMapResult:
     low_confidence: bool
     residual: float
     summary: str
+    features_used: tuple[tuple[int, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -206,12 +221,15 @@ class DamageMapper:
     model_error : float
         Relative model error added in quadrature to every point's sigma
         (:data:`.panel_fit.MODEL_ERROR`).
+    features : FeatureModel, optional
+        The points' post-bifurcation features as observations where they carry
+        information (module notes, item 5); None: ``a`` only.
     """
 
     def __init__(self, model: PanelBoundaryModel, *, max_damages: int = MAX_DAMAGES,
                  alpha: float = SELECTION_ALPHA, detection_z: float = DETECTION_Z,
                  identifiable_level_std: float = IDENTIFIABLE_LEVEL_STD,
-                 model_error: float = MODEL_ERROR):
+                 model_error: float = MODEL_ERROR, features: FeatureModel | None = None):
         if not (hasattr(model, "predict") and hasattr(model, "locations")):
             raise ParameterError(f"model must have predict() and locations, got {model!r}")
         self.model = model
@@ -222,6 +240,11 @@ class DamageMapper:
         self.identifiable_level_std = require_positive("identifiable_level_std",
                                                        identifiable_level_std)
         self.model_error = require_positive("model_error", model_error, allow_zero=True)
+        if features is not None and (not isinstance(features, FeatureModel)
+                                     or features.locations != self.locations):
+            raise ParameterError(f"features must be a FeatureModel over the model's candidates "
+                                 f"{self.locations}, got {features!r}")
+        self.features = features
         spacing = np.diff(self.locations)
         self._spacing = float(spacing.min()) if len(spacing) else 1.0
 
@@ -229,8 +252,10 @@ class DamageMapper:
 
     def _evaluate(self, levels: np.ndarray, support: tuple[int, ...]) -> _Fit:
         pairs = [self.model.predict(o.station, o.kind, o.b, levels) for o in self._obs]
-        predicted = np.array([p[0] for p in pairs])
-        gradient = np.array([p[1] for p in pairs])
+        # the points' a, then the feature rows (linear in the levels)
+        predicted = np.concatenate([[p[0] for p in pairs],
+                                    self._feature_healthy + self._feature_gradient @ levels])
+        gradient = np.vstack([[p[1] for p in pairs], self._feature_gradient])
         resid = (self._a - predicted) * self._w
         return _Fit(support, levels, float(resid @ resid), predicted, gradient)
 
@@ -356,7 +381,7 @@ class DamageMapper:
         return fit
 
     def _threshold(self, fit: _Fit) -> float:
-        dof = max(1, len(self._obs) - 2 * len(fit.support))
+        dof = max(1, len(self._a) - 2 * len(fit.support))
         reduced = fit.chi2 / dof
         return float(stats.chi2.ppf(SET_CONFIDENCE, 1)) * max(1.0, reduced)
 
@@ -383,15 +408,22 @@ class DamageMapper:
         # (stage, damage count, message) of every failed model solve
         self._failures: list[tuple[str, int, str]] = []
         healthy_levels = np.zeros(len(self.locations))
-        self._a = np.array([o.a for o in self._obs])
         pairs = [self.model.predict(o.station, o.kind, o.b, healthy_levels) for o in self._obs]
-        self._a0 = np.array([p[0] for p in pairs])
-        self._s = np.array([p[1] for p in pairs])
-        sigma = np.hypot([o.sigma for o in self._obs], self.model_error * np.abs(self._a0))
-        self._w = 1.0 / sigma
+        a0 = np.array([p[0] for p in pairs])
+        sigma = np.hypot([o.sigma for o in self._obs], self.model_error * np.abs(a0))
+        rows = self._feature_rows()
+        self._features_used = tuple((i, f.feature) for i, f, _ in rows)
+        self._feature_healthy = np.array([f.healthy for _, f, _ in rows])
+        self._feature_gradient = np.array([f.gradient for _, f, _ in rows]).reshape(
+            len(rows), len(self.locations))
+        # every row of the fits: the points' a, then the features that entered
+        self._a = np.concatenate([[o.a for o in self._obs], [y for _, _, y in rows]])
+        self._a0 = np.concatenate([a0, self._feature_healthy])
+        self._s = np.vstack([[p[1] for p in pairs], self._feature_gradient])
+        self._w = 1.0 / np.concatenate([sigma, [f.sigma for _, f, _ in rows]])
         self._sw = self._s * self._w[:, None]
         self._rw = (self._a - self._a0) * self._w
-        n = len(self._obs)
+        n = len(self._a)
         best = _Fit((), healthy_levels, float(self._rw @ self._rw), self._a0, self._s)
         selection = [(0, best.chi2)]
         previous = [best]
@@ -421,6 +453,22 @@ class DamageMapper:
                 self._failures.append(("move", len(best.support), str(error)))
         return self._result(best, selection, stopped)
 
+    def _feature_rows(self) -> list:
+        """``(point index, FeatureObservation, observed value)`` of every feature that enters.
+
+        A measured feature (finite) of a point is a row where the rule holds at
+        some candidate (:attr:`.cycle_features.FeatureObservation.entered_at`).
+        """
+        if self.features is None:
+            return []
+        rows = []
+        for i, o in enumerate(self._obs):
+            for name, feature in self.features.observations(o.station, o.kind, o.b).items():
+                value = getattr(o, name)
+                if math.isfinite(value) and feature.entered_at:
+                    rows.append((i, feature, feature.observed(value, o.a)))
+        return rows
+
     def _covariance(self, fit: _Fit) -> np.ndarray:
         jac = fit.gradient[:, fit.support] * self._w[:, None]
         return np.linalg.pinv(jac.T @ jac)
@@ -430,7 +478,7 @@ class DamageMapper:
         return bool(np.all(fit.levels[list(fit.support)] > self.detection_z * std))
 
     def _result(self, fit: _Fit, selection, stopped: str) -> DamageMapResult:
-        n = len(self._obs)
+        n = len(self._a)
         x = np.array(self.locations)
         resid = (self._a - fit.predicted)
         weighted = resid * self._w
@@ -467,18 +515,21 @@ class DamageMapper:
         incomplete = any(stage != "search" for stage, _, _ in self._failures)
         low_confidence = bool(misfit or incomplete or blind)
         stations = tuple(sorted({o.station for o in self._obs}))
+        points = len(self._obs)
         return DamageMapResult(
             locations=self.locations, levels=tuple(float(v) for v in levels),
             level_std=tuple(float(v) for v in level_std),
             identifiable=tuple(bool(v) for v in identifiable),
             identifiable_level_std=self.identifiable_level_std, damages=tuple(damages),
-            damage_detected=bool(damages), stations=stations, points_used=n,
+            damage_detected=bool(damages), stations=stations, points_used=points,
             chi2=fit.chi2, dof=dof, fit_probability=probability,
             selection=tuple((int(k), float(c)) for k, c in selection),
-            low_confidence=low_confidence, residual=float(np.sqrt(np.mean(resid ** 2))),
+            low_confidence=low_confidence,
+            residual=float(np.sqrt(np.mean(resid[:points] ** 2))),
             summary=self._summary(damages, identifiable, stations,
                                   f"{stopped}, chi2 {fit.chi2:.4g} for {dof} dof" if misfit
-                                  else ""))
+                                  else ""),
+            features_used=self._features_used)
 
     def _summary(self, damages, identifiable, stations, misfit: str) -> str:
         seen = [x for x, ok in zip(self.locations, identifiable, strict=True) if ok]
@@ -489,6 +540,10 @@ class DamageMapper:
             where += f", not at x in [{location_ranges(unseen, self._spacing)}]"
         notes = (f"; low confidence: the chi-square test rejects this fit ({misfit})"
                  if misfit else "")
+        if self._features_used:
+            names = [f for _, f in self._features_used]
+            notes += "; features used: " + ", ".join(
+                f"{names.count(f)} {f}" for f in MAP_FEATURES if f in names)
         if self._failures:
             notes += (f"; {len(self._failures)} model boundary solves failed (first: "
                       f"{self._failures[0][2]})")

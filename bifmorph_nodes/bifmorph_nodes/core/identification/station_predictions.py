@@ -17,6 +17,7 @@ on top of the baseline's own ratio: ``S_r,j = S_r0,j (1 - l_j)``.
 """
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from dataclasses import dataclass, replace
 from typing import Sequence
@@ -74,6 +75,11 @@ class StationObservation:
         Standard deviation of ``a`` (> 0).
     confirmed : bool
         False when the sweep's confirmation disagreed with the bracket.
+    amplitude, frequency : float
+        The post-bifurcation features the sweep read at the point (NaN: not
+        measured): the amplitude of the cycle it jumped to and the critical
+        mode's frequency (:mod:`.cycle_features`; the damage map takes them
+        where they carry information).
     """
 
     station: float
@@ -82,6 +88,8 @@ class StationObservation:
     b: float
     sigma: float
     confirmed: bool = True
+    amplitude: float = math.nan
+    frequency: float = math.nan
 
     def __post_init__(self):
         require_range("station", self.station, 0.0, 1.0, low_open=True, high_open=True)
@@ -90,6 +98,8 @@ class StationObservation:
         object.__setattr__(self, "b", require_real("b", self.b))
         object.__setattr__(self, "sigma", require_positive("sigma", self.sigma))
         object.__setattr__(self, "confirmed", bool(self.confirmed))
+        for name in ("amplitude", "frequency"):
+            object.__setattr__(self, name, require_real(name, getattr(self, name), finite=False))
 
 
 def station_observations(points, name: str = "points") -> tuple[StationObservation, ...]:
@@ -100,7 +110,9 @@ def station_observations(points, name: str = "points") -> tuple[StationObservati
     bracket into ``sigma``), read with optional ``station`` (missing or None:
     :data:`DEFAULT_STATION`) and ``kind`` (missing or empty: :data:`DEFAULT_KIND`;
     case-insensitive) attributes: old points and messages mean a Hopf point at
-    x = 1/2.
+    x = 1/2. ``amplitude`` and ``frequency`` (missing or None: NaN) are kept
+    where they were measured; the amplitude of a point whose sweep saw no jump
+    (``subcritical`` false) is what it read while waiting, not a cycle's: NaN.
     """
     items = point_list(points, name)
     out = []
@@ -111,11 +123,15 @@ def station_observations(points, name: str = "points") -> tuple[StationObservati
         base = as_observations([p], f"{name}[{i}]")[0]
         station = getattr(p, "station", None)
         kind = getattr(p, "kind", None) or DEFAULT_KIND
+        frequency = getattr(p, "frequency", None)
+        jumped = bool(getattr(p, "subcritical", True))
         try:
             out.append(StationObservation(
                 station=DEFAULT_STATION if station is None else station,
                 kind=kind.lower() if isinstance(kind, str) else kind, a=base.a, b=base.b,
-                sigma=base.sigma, confirmed=base.confirmed))
+                sigma=base.sigma, confirmed=base.confirmed,
+                amplitude=base.amplitude if jumped else math.nan,
+                frequency=math.nan if frequency is None else frequency))
         except ParameterError as exc:
             raise ParameterError(f"{name}[{i}]: {exc}") from None
     return tuple(out)
