@@ -15,9 +15,15 @@ import pytest
 
 from bifmorph_nodes.core.analysis.boundary import pitchfork_point
 from bifmorph_nodes.core.analysis.onset import estimate_modes
+from bifmorph_nodes.core.analysis.pitchfork_criticality import (
+    classify_pitchfork,
+    subcritical_pitchfork_law,
+)
 from bifmorph_nodes.core.analysis.stability import SampledLoop, eigenvalues
 from bifmorph_nodes.core.interrogation import (
     BoundaryFound,
+    GainsCommand,
+    Progress,
     SweepConfig,
     run_sweep,
     sampled_sweep_config,
@@ -76,7 +82,68 @@ def test_the_sweep_brackets_the_divergence_within_its_tolerance(divergence):
     assert point.frequency == 0.0 and not point.subcritical and point.confirmed
 
 
-def test_a_subcritical_design_is_refused_by_name():
-    with pytest.raises(ParameterError, match="beta must be >= 0 for the pitchfork sweep"):
-        PitchforkSweep(SweepConfig(**{**CONFIG, "beta": -1e4}))
+#: The subcritical sweep visits two b (the second starts from the first's recovery).
+SUBCRITICAL_B = (0.0, 2.0)
+
+
+@pytest.fixture(scope="module")
+def subcritical_run():
+    """The subcritical design of the b = 0 point (beta = 3x the neutral gain, jump 0.03)."""
+    law = subcritical_pitchfork_law(PANEL, pitchfork_point(PANEL, 0.0, SampledLoop(H, hold="zoh")))
+    sweep = PitchforkSweep(sampled_sweep_config(
+        H, **{**CONFIG, "b_values": SUBCRITICAL_B, "beta": law.beta, "gamma": law.gamma,
+              "recovery": "fold"}))
+    simulation = SampledLoopSimulation(PANEL, FeedbackLaw(a=0.0), H, hold="integrator",
+                                       enabled=False)
+    return law, sweep, run_sweep(sweep, simulation, max_time=600.0)
+
+
+def test_the_subcritical_sweep_jumps_to_the_normal_forms_equilibrium(subcritical_run):
+    """Each b: the bracket holds a* (the exact static gain), the jump is confirmed with its
+    hysteresis, and the panel's |w| settled short of the onset is the outer equilibrium
+    of the normal form there (c3, c5 of the law: it leaves out the cubic's fifth-order
+    terms through the centre manifold; measured within 0.2 %)."""
+    law, sweep, events = subcritical_run
+    points = [e.point for e in events if isinstance(e, BoundaryFound)]
+    assert sweep.subcritical and sweep.phase == "done" and len(points) == len(SUBCRITICAL_B)
+    for point, b in zip(points, SUBCRITICAL_B, strict=True):
+        exact = pitchfork_point(PANEL, b, SampledLoop(H, hold="zoh"))
+        assert point.b == b and point.a_lower <= exact.a <= point.a_upper
+        assert abs(point.a - exact.a) <= TOLERANCE * exact.a
+        assert point.subcritical and point.confirmed and point.frequency == 0.0
+        criticality = classify_pitchfork(PANEL, exact, law)
+        assert criticality.kind == "subcritical"
+        # measured at the bracket's stable end, short of the onset, far outside the
+        # unstable small equilibria there: the jumped branch (the hysteresis)
+        assert point.amplitude > 5 * criticality.predicted_amplitude(point.a_lower)
+        assert point.amplitude == pytest.approx(criticality.outer_amplitude(point.a_lower),
+                                                rel=0.02)
+
+
+def test_the_subcritical_sweep_recovers_past_the_fold(subcritical_run):
+    """After each point a moves recovery_margin short of the onset, past the fold (normal
+    form), with the loop closed; the next b starts from rest there."""
+    law, sweep, events = subcritical_run
+    found = [i for i, e in enumerate(events) if isinstance(e, BoundaryFound)]
+    for i in found:
+        point = events[i].point
+        (recovery, *_) = [e for e in events[i:] if isinstance(e, GainsCommand)]
+        assert recovery.enabled and recovery.kick_force == 0.0
+        assert recovery.a == pytest.approx(point.a * (1 - sweep.config.recovery_margin))
+        exact = pitchfork_point(PANEL, point.b, SampledLoop(H, hold="zoh"))
+        fold = classify_pitchfork(PANEL, exact, law).fold_a
+        assert recovery.a < fold < point.a_lower
+    rests = [e for e in events if isinstance(e, Progress) and e.message.startswith("at rest")]
+    assert len(rests) >= len(found)
+    assert not any("feedback cut" in e.message for e in events if isinstance(e, Progress))
+
+
+@pytest.mark.parametrize("gains,message", [
+    ({"beta": -1e4}, "beta must be 0 .* or of the sign of a_step"),
+    ({"beta": 2000.0}, "gamma must be > 0 with the subcritical pitchfork design"),
+    ({"beta": 2000.0, "gamma": -1.0}, "gamma must be > 0"),
+    ({"gamma": 1e6}, "beta must be 0 .* or of the sign of a_step")])
+def test_a_design_that_is_neither_is_refused_by_name(gains, message):
+    with pytest.raises(ParameterError, match=message):
+        PitchforkSweep(SweepConfig(**{**CONFIG, **gains}))
 

@@ -107,6 +107,28 @@ class PitchforkCriticality:
             return None
         return self.amplitude_coefficient * math.sqrt(abs(a - self.point.a))
 
+    @property
+    def fold_a(self) -> float | None:
+        """Subcritical with ``c5 < 0``: the fold of the outer branches,
+        ``mu_f = c3^2 / (4 c5)`` (before the point); None otherwise."""
+        if self.jump_amplitude is None:
+            return None
+        mu = self.cubic_coefficient ** 2 / (4.0 * self.quintic_coefficient)
+        return self.point.a + mu / self.growth_slope
+
+    def outer_amplitude(self, a: float) -> float | None:
+        """``|y1|`` of the stable outer equilibria at ``a`` (the state the jump settles on):
+        ``xi^2 = (c3 + sqrt(c3^2 - 4 c5 mu)) / (-2 c5)``, ``mu = sigma_a (a - a*)``; None
+        when there are none (not subcritical with ``c5 < 0``, or ``a`` short of the fold)."""
+        mu = self.growth_slope * (require_real("a", a) - self.point.a)
+        if self.jump_amplitude is None:
+            return None
+        c3, c5 = self.cubic_coefficient, self.quintic_coefficient
+        discriminant = c3 ** 2 - 4.0 * c5 * mu
+        if discriminant < 0:
+            return None
+        return math.sqrt((c3 + math.sqrt(discriminant)) / (-2.0 * c5))
+
     def branch_state(self, amplitude: float) -> np.ndarray:
         """The state ``amplitude * q`` (at rest, ``y1 = amplitude``): a kick along the mode."""
         return require_real("amplitude", amplitude) * self.mode

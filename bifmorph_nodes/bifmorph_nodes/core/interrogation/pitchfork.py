@@ -19,14 +19,32 @@ the same configuration, events and interface:
    and the first unstable probe (bisection while the stable end has no real
    mode), until the bracket is narrower than ``tolerance`` of ``|a|``. The
    point is the zero of the growth rate interpolated in the bracket.
-3. *recovering*: after an unstable probe and after the point, the feedback
+3. *confirming* (subcritical design only, below): the jump and its hysteresis.
+4. *recovering*: after an unstable probe and after the point, the feedback
    is cut until ``|w|`` stayed below ``rest_amplitude`` for :data:`REST_WINDOW`.
 
-A subcritical pitchfork (a destabilizing cubic, ``beta < 0``) would jump past
-the onset to a far branch that only a quintic bounds (Section 2.1); its
-design is not part of this sweep, which refuses ``beta < 0``. Safety as in
-the flutter sweep: ``|w| >= amplitude_limit`` cuts the feedback, then aborts
-or recovers and moves on (``on_limit``).
+Designs (:func:`subcritical_design`; ``f = a w + beta w^3 - gamma w^5``, Section
+2.1's ``beta x^3 - gamma x^5``): ``beta = gamma = 0`` is the supercritical
+(linear) design above. A cubic of the sign of ``a_step`` destabilizes like the
+linear feedback (at the divergence, swept to larger ``a``: ``beta > 0``), so the
+pitchfork is subcritical (past :func:`..analysis.pitchfork_criticality.subcritical_pitchfork_law`'s
+neutral gain) and the state jumps at the onset to the bifurcated static
+equilibrium ``|w| ~ sqrt(beta / gamma)``, which ``gamma > 0`` bounds. With it,
+once the bracket is narrow, *confirming* kicks the panel ``confirm_offset``
+past the bracket and waits (``confirm_duration``) until ``|w|`` settles well
+away from 0 (:data:`SETTLE_BLOCKS` blocks above ``jump_amplitude`` and within
+:data:`JUMP_SETTLE_FRACTION`); then moves ``a`` back to the bracket's stable
+end, short of the onset: on the subcritical branch the panel stays jumped (the
+hysteresis), and its settled ``|w|`` there is the point's ``amplitude`` (the
+post-bifurcation equilibrium at the onset). A panel that does not jump, or
+falls back, gives an unconfirmed point that is not subcritical. Recovery
+(``recovery = 'fold'``): ``a`` moves ``recovery_margin`` of ``|a|`` short of
+the onset, past the fold where only the undeflected panel is stable, and the
+feedback is cut only if the panel is not at rest after ``recovery_timeout``;
+``'cut'``: the feedback is cut at once.
+
+Safety as in the flutter sweep: ``|w| >= amplitude_limit`` cuts the feedback,
+then aborts or recovers and moves on (``on_limit``).
 """
 from __future__ import annotations
 
@@ -61,6 +79,35 @@ DECISIVE_SIGMAS = 3.0
 #: a ringing panel is not taken for rest (measured: with 0.05 the next probe started
 #: on a deflected panel and read 57.30, short of a* = 57.445, as diverging).
 REST_WINDOW = 1.6
+#: The jumped state is settled when ``|w|`` over the last SETTLE_BLOCKS blocks (together
+#: :data:`REST_WINDOW`, so the ringing around the equilibrium is not taken for it) stays
+#: above ``jump_amplitude`` and within this fraction of its largest value (the flutter
+#: confirmation's rule for its cycle's peaks).
+JUMP_SETTLE_FRACTION = 0.02
+SETTLE_BLOCKS = 4
+
+
+def subcritical_design(config: SweepConfig) -> bool:
+    """True for the subcritical pitchfork design of ``config``, False for the linear one.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``beta`` or ``gamma`` when ``config`` is neither design (module notes).
+    """
+    beta, gamma = config.beta, config.gamma
+    if beta == 0.0 and gamma == 0.0:
+        return False
+    if beta * config.direction <= 0.0:
+        raise ParameterError(
+            f"beta must be 0 (the linear, supercritical pitchfork design) or of the sign "
+            f"of a_step ({config.a_step:g}: a cubic that destabilizes like the linear "
+            f"feedback, the subcritical design beta w^3 - gamma w^5), got beta = {beta:g}")
+    if not gamma > 0.0:
+        raise ParameterError(
+            f"gamma must be > 0 with the subcritical pitchfork design (beta = {beta:g}): "
+            f"the quintic bounds the jump at |w| ~ sqrt(beta / gamma), got gamma = {gamma:g}")
+    return True
 
 
 @dataclass(frozen=True)
@@ -82,7 +129,7 @@ class PitchforkSweep:
     ----------
     config : SweepConfig
         ``a_start`` on the stable side and ``a_step`` towards the divergence;
-        ``beta`` must not be negative (supercritical design).
+        ``beta``, ``gamma``: one of the two designs (:func:`subcritical_design`).
 
     Same interface as :class:`.scheduler.SweepScheduler`: :meth:`start`,
     :meth:`on_sample`, :meth:`stop`, :meth:`restart_current`, :meth:`status`,
@@ -92,10 +139,8 @@ class PitchforkSweep:
     def __init__(self, config: SweepConfig):
         if not isinstance(config, SweepConfig):
             raise ParameterError(f"config must be a SweepConfig, got {type(config).__name__}")
-        if config.beta < 0:
-            raise ParameterError(
-                f"beta must be >= 0 for the pitchfork sweep (a supercritical design; a "
-                f"subcritical pitchfork needs beta w^3 - gamma w^5), got {config.beta:g}")
+        #: True: the subcritical design (the jump is confirmed and measured).
+        self.subcritical = subcritical_design(config)
         self.config = config
         self.phase = "idle"
         self.points: list[MeasuredBoundaryPoint] = []
@@ -113,6 +158,14 @@ class PitchforkSweep:
         self._probes: list[RealProbe] = []
         self._lower: RealProbe | None = None
         self._upper: RealProbe | None = None
+        self._enabled = False  # whether the last command closed the loop
+        # subcritical confirmation: stage ('jump', 'hysteresis'), its start, the |w| blocks
+        # [(min, max)] and the open one [start, min, max], the settled jump
+        self._stage = ""
+        self._stage_start = 0.0
+        self._blocks: list[tuple[float, float]] = []
+        self._block: list[float] | None = None
+        self._jumped: float | None = None
 
     # -- control ---------------------------------------------------------------------
 
@@ -163,12 +216,15 @@ class PitchforkSweep:
         self._last_step, self._time = step, sim_time
         c = self.config
         events: list[Event] = []
-        if self.phase == "recovering":  # the feedback is cut already
+        if self.phase == "recovering":  # cut, or short of the fold
             self._rest(displacement, events)
             return events
         if not (math.isfinite(displacement) and math.isfinite(slope)) or \
                 abs(displacement) >= c.amplitude_limit:
             self._on_limit(displacement, events)
+            return events
+        if self.phase == "confirming":
+            self._confirm(displacement, events)
             return events
         if self._probe_start is None:
             self._probe_start = sim_time
@@ -185,8 +241,14 @@ class PitchforkSweep:
     def _begin_probe(self, a: float, events: list[Event]) -> None:
         c = self.config
         self._a, self._record, self._probe_start = a, [], None
-        events.append(GainsCommand(a, self._b, c.beta, c.gamma, c.force_limit, True,
-                                   c.kick_force, c.kick_samples))
+        events.append(self._command(a, c.kick_force))
+
+    def _command(self, a: float, kick_force: float = 0.0) -> GainsCommand:
+        """Close the loop at ``a`` (with a kick if ``kick_force``)."""
+        c = self.config
+        self._a, self._enabled = a, True
+        return GainsCommand(a, self._b, c.beta, c.gamma, c.force_limit, True, kick_force,
+                            c.kick_samples if kick_force else 0)
 
     def _measure(self) -> RealProbe:
         data = np.array(self._record)
@@ -223,7 +285,10 @@ class PitchforkSweep:
             return
         lower, upper = self._lower, self._upper
         if abs(upper.a - lower.a) <= c.tolerance * abs(upper.a):
-            self._found(events)
+            if self.subcritical:
+                self._begin_confirmation(events)
+            else:
+                self._found(upper.peak, False, None, events)
             return
         if len(self._probes) >= c.max_probes:
             self._give_up(f"bracket still {abs(upper.a - lower.a):.3g} wide after "
@@ -253,7 +318,79 @@ class PitchforkSweep:
         guard = BRACKET_GUARD * (high - low)  # Illinois-style: never glued to an end
         return min(max(a, low + guard), high - guard)
 
-    def _found(self, events: list[Event]) -> None:
+    # -- the subcritical jump ------------------------------------------------------------
+
+    def _begin_confirmation(self, events: list[Event]) -> None:
+        c = self.config
+        a = self._upper.a + c.direction * c.confirm_offset * abs(self._upper.a)
+        self._enter("confirming", f"b={self._b:g}: kicked past the bracket, a={a:.6g}: "
+                    f"waiting for the jump", events)
+        events.append(self._command(a, c.kick_force * c.confirm_kick_scale))
+        self._jumped = None
+        self._begin_stage("jump")
+
+    def _begin_stage(self, stage: str) -> None:
+        self._stage, self._stage_start = stage, self._time
+        self._blocks, self._block = [], None
+
+    def _confirm(self, w: float, events: list[Event]) -> None:
+        c = self.config
+        elapsed = self._time - self._stage_start
+        if elapsed < c.settle:
+            return
+        size = abs(w)
+        block = self._block
+        if block is None:
+            self._block = [self._time, size, size]
+            return
+        block[1], block[2] = min(block[1], size), max(block[2], size)
+        if self._time - block[0] >= REST_WINDOW / SETTLE_BLOCKS:
+            self._blocks.append((block[1], block[2]))
+            self._block = None
+            self._judge(events)
+        elif elapsed >= c.confirm_duration:
+            self._judge(events, timed_out=True)
+
+    def _settled(self) -> float | None:
+        """The settled ``|w|`` of the last blocks (the middle of their range), or None."""
+        blocks = self._blocks[-SETTLE_BLOCKS:]
+        if len(blocks) < SETTLE_BLOCKS:
+            return None
+        low, high = min(b[0] for b in blocks), max(b[1] for b in blocks)
+        if low >= self.config.jump_amplitude and high - low <= JUMP_SETTLE_FRACTION * high:
+            return 0.5 * (low + high)
+        return None
+
+    def _judge(self, events: list[Event], timed_out: bool = False) -> None:
+        c = self.config
+        settled = self._settled()
+        largest = max((b[1] for b in self._blocks), default=0.0)
+        if self._stage == "jump":
+            if settled is not None:
+                self._jumped = settled
+                events.append(Progress(f"b={self._b:g}: jumped to |w| = {settled:.4g} at "
+                                       f"a={self._a:.6g}; back to a={self._lower.a:.6g}, "
+                                       f"short of the onset (hysteresis)"))
+                events.append(self._command(self._lower.a))
+                self._begin_stage("hysteresis")
+            elif timed_out or self._time - self._stage_start >= c.confirm_duration:
+                events.append(Progress(f"b={self._b:g}: no settled jump within "
+                                       f"{c.confirm_duration:g} time units past the bracket"))
+                self._found(largest, False, False, events)
+            return
+        fell_back = self._blocks and self._blocks[-1][1] < c.jump_amplitude
+        if settled is not None:
+            self._found(settled, True, True, events)
+        elif fell_back or timed_out or self._time - self._stage_start >= c.confirm_duration:
+            events.append(Progress(
+                f"b={self._b:g}: the jumped panel {'fell back' if fell_back else 'did not settle'}"
+                f" at a={self._a:.6g}, short of the onset: no hysteresis"))
+            self._found(self._jumped, False, False, events)
+
+    def _found(self, amplitude: float, subcritical: bool, confirmed: bool | None,
+               events: list[Event]) -> None:
+        """Publish the point; ``confirmed`` None: confirmed when both bracket ends' signs
+        are decisive (the supercritical design), else the jump's confirmation."""
         lower, upper = self._lower, self._upper
         a = self._zero_estimate()
         # the bracket holds the sign change if both ends' signs are right
@@ -265,12 +402,13 @@ class PitchforkSweep:
                        for p in (lower, upper))
         point = MeasuredBoundaryPoint(
             a=a, b=self._b, a_lower=min(lower.a, upper.a), a_upper=max(lower.a, upper.a),
-            confidence_level=p_lower * p_upper, frequency=0.0, amplitude=upper.peak,
-            subcritical=False, confirmed=decisive, strategy="pitchfork",
+            confidence_level=p_lower * p_upper, frequency=0.0, amplitude=amplitude,
+            subcritical=subcritical, confirmed=decisive if confirmed is None else confirmed,
+            strategy="pitchfork",
             probes=len(self._probes), sim_time=self._time - self._b_start)
         self.points.append(point)
         events.append(BoundaryFound(point))
-        self._recover("next", events)
+        self._recover("next", events, past_fold=subcritical and self.config.recovery == "fold")
 
     def _give_up(self, reason: str, events: list[Event]) -> None:
         events.append(Progress(f"b={self._b:g}: no boundary point ({reason})"))
@@ -280,13 +418,20 @@ class PitchforkSweep:
 
     def _cut(self) -> GainsCommand:
         c = self.config
+        self._enabled = False
         return GainsCommand(self._a if self._a is not None else c.a_start,
                             self._b if self._b is not None else 0.0, c.beta, c.gamma,
                             c.force_limit, False)
 
-    def _recover(self, then: str, events: list[Event]) -> None:
-        """Cut the feedback; once at rest, ``then``: 'bisect' (next probe) or 'next' (b)."""
-        events.append(self._cut())
+    def _recover(self, then: str, events: list[Event], past_fold: bool = False) -> None:
+        """Cut the feedback (or, ``past_fold``, move ``a`` short of the fold of the
+        subcritical branch); once at rest, ``then``: 'bisect' (next probe) or 'next' (b)."""
+        c = self.config
+        if past_fold:
+            onset = self.points[-1].a
+            events.append(self._command(onset - c.direction * c.recovery_margin * abs(onset)))
+        else:
+            events.append(self._cut())
         self._after_rest = then
         self._rest_since = self._recovery_start = None
         self._enter("recovering", f"back to rest (|w| < {self.config.rest_amplitude:g})",
@@ -296,9 +441,19 @@ class PitchforkSweep:
         c = self.config
         if self._recovery_start is None:
             self._recovery_start = self._time
+        if self._enabled and not abs(w) < c.amplitude_limit:
+            events.append(self._cut())
+            events.append(Progress(f"|w| = {abs(w):.3g} reached the limit while recovering "
+                                   f"short of the fold: feedback cut"))
         if not abs(w) < c.rest_amplitude:  # NaN is not rest
             self._rest_since = None
-            if self._time - self._recovery_start > c.recovery_timeout:
+            if self._enabled and self._time - self._recovery_start > c.recovery_timeout:
+                events.append(self._cut())
+                events.append(Progress(
+                    f"not at rest {c.recovery_timeout:g} time units after moving to "
+                    f"a={self._a:.6g} (the fold lies further out): feedback cut"))
+                self._recovery_start = self._time
+            elif self._time - self._recovery_start > c.recovery_timeout:
                 self._enter("aborted", f"the plant did not come to rest within "
                             f"{c.recovery_timeout:g} time units", events)
             return
