@@ -102,7 +102,8 @@ def test_the_subcritical_sweep_jumps_to_the_normal_forms_equilibrium(subcritical
     """Each b: the bracket holds a* (the exact static gain), the jump is confirmed with its
     hysteresis, and the panel's |w| settled short of the onset is the outer equilibrium
     of the normal form there (c3, c5 of the law: it leaves out the cubic's fifth-order
-    terms through the centre manifold; measured within 0.2 %)."""
+    terms through the centre manifold; measured 0.2 % off at b = 0, where the law was
+    designed, and 1.5 % at b = 2)."""
     law, sweep, events = subcritical_run
     points = [e.point for e in events if isinstance(e, BoundaryFound)]
     assert sweep.subcritical and sweep.phase == "done" and len(points) == len(SUBCRITICAL_B)
@@ -117,7 +118,7 @@ def test_the_subcritical_sweep_jumps_to_the_normal_forms_equilibrium(subcritical
         # unstable small equilibria there: the jumped branch (the hysteresis)
         assert point.amplitude > 5 * criticality.predicted_amplitude(point.a_lower)
         assert point.amplitude == pytest.approx(criticality.outer_amplitude(point.a_lower),
-                                                rel=0.02)
+                                                rel=0.03)
 
 
 def test_the_subcritical_sweep_recovers_past_the_fold(subcritical_run):

@@ -26,11 +26,13 @@ and the gains name the next station, which moves the plant's pair there
 with the panel at rest. ``kinds`` says which boundary each entry looks for:
 ``hopf`` (the flutter sweep) or ``pitchfork`` (the divergence at positive
 ``a``, by the sign change of the real mode's growth rate:
-:mod:`.core.interrogation.pitchfork`, linear feedback from
+:mod:`.core.interrogation.pitchfork`, by default linear feedback from
 ``pitchfork_a_start`` in steps of ``pitchfork_a_step`` with kicks of
-``pitchfork_kick_force``). Every point records its station and kind. With
-``stations`` at ``[0.0]`` and ``kinds`` at ``[hopf]`` (the defaults) every
-``b`` is a Hopf sweep wherever the plant is, the paper's single-station run.
+``pitchfork_kick_force``; ``pitchfork_beta``, ``pitchfork_gamma`` > 0: the
+subcritical design, whose jump is confirmed and measured). Every point records
+its station and kind. With ``stations`` at ``[0.0]`` and ``kinds`` at ``[hopf]``
+(the defaults) every ``b`` is a Hopf sweep wherever the plant is, the paper's
+single-station run.
 """
 from __future__ import annotations
 
@@ -58,7 +60,7 @@ from ..core.interrogation import (
     SweepConfig,
     sampled_sweep_config,
 )
-from ..core.interrogation.pitchfork import KIND_PITCHFORK
+from ..core.interrogation.pitchfork import KIND_PITCHFORK, subcritical_design
 from ..core.interrogation.plan import (
     EXPECTED_MAX_PROBES,
     KIND_HOPF,
@@ -160,6 +162,12 @@ PARAMETERS = tuple(ParameterSpec(name, default, description)
                   "the divergence"),
     ParameterSpec("pitchfork_kick_force", PITCHFORK_KICK_FORCE, "pitchfork entries: probe kick "
                   "force (nondimensional)"),
+    ParameterSpec("pitchfork_beta", 0.0, "pitchfork entries: cubic gain; 0 with "
+                  "pitchfork_gamma 0: the linear (supercritical) design, of the sign of "
+                  "pitchfork_a_step with pitchfork_gamma > 0: the subcritical design beta w^3 - "
+                  "gamma w^5 (the jump confirmed and measured)"),
+    ParameterSpec("pitchfork_gamma", 0.0, "pitchfork entries: quintic gain (> 0 with the "
+                  "subcritical design: bounds the jump at |w| ~ sqrt(beta / gamma))", low=0.0),
     ParameterSpec("actuator_location", 0.5, "x_a of the rig, recorded with each point swept "
                   "without a station"),
     ParameterSpec("status_period", 0.05, "tau between status messages", low=0.0),
@@ -185,13 +193,14 @@ def configured_legs(b_values, stations, kinds, tolerances=(), expected_a=()) -> 
 
 
 def leg_config(values: dict, leg, period: float = DEFAULT_PERIOD, **changes) -> SweepConfig:
-    """The sweep's configuration for one leg of the plan (its kind's start, step and kick;
-    a pitchfork is swept with linear feedback, its supercritical design)."""
+    """The sweep's configuration for one leg of the plan (its kind's start, step, kick and
+    nonlinear design: a pitchfork's ``pitchfork_beta``, ``pitchfork_gamma``)."""
     if leg.kind == KIND_PITCHFORK:
         changes = {**changes, "a_start": values["pitchfork_a_start"],
                    "a_step": values["pitchfork_a_step"],
                    "ramp_step": math.copysign(values["ramp_step"], values["pitchfork_a_step"]),
-                   "kick_force": values["pitchfork_kick_force"], "beta": 0.0, "gamma": 0.0}
+                   "kick_force": values["pitchfork_kick_force"],
+                   "beta": values["pitchfork_beta"], "gamma": values["pitchfork_gamma"]}
     if leg.expected_a is not None:
         a_start, a_step = expected_approach(leg.expected_a)
         changes = {**changes, "a_start": a_start, "a_step": a_step,
@@ -206,7 +215,9 @@ def _config(values: dict) -> dict:
     legs = configured_legs(values["b_values"], values["stations"], values["kinds"],
                            values["tolerances"], values["expected_a"])
     for leg in legs:  # every leg's sweep is valid
-        leg_config(values, leg)
+        config = leg_config(values, leg)
+        if leg.kind == KIND_PITCHFORK:
+            subcritical_design(config, names=("pitchfork_beta", "pitchfork_gamma"))
     require_int("gains_lead", values["gains_lead"], minimum=0)
     return {**values, "legs": legs}
 

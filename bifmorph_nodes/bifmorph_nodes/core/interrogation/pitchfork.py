@@ -87,8 +87,14 @@ JUMP_SETTLE_FRACTION = 0.02
 SETTLE_BLOCKS = 4
 
 
-def subcritical_design(config: SweepConfig) -> bool:
+def subcritical_design(config: SweepConfig, names: tuple[str, str] = ("beta", "gamma")) -> bool:
     """True for the subcritical pitchfork design of ``config``, False for the linear one.
+
+    Parameters
+    ----------
+    config : SweepConfig
+    names : (str, str)
+        What the errors call ``beta`` and ``gamma`` (e.g. a node's parameter names).
 
     Raises
     ------
@@ -96,17 +102,20 @@ def subcritical_design(config: SweepConfig) -> bool:
         Naming ``beta`` or ``gamma`` when ``config`` is neither design (module notes).
     """
     beta, gamma = config.beta, config.gamma
+    beta_name, gamma_name = names
     if beta == 0.0 and gamma == 0.0:
         return False
     if beta * config.direction <= 0.0:
         raise ParameterError(
-            f"beta must be 0 (the linear, supercritical pitchfork design) or of the sign "
-            f"of a_step ({config.a_step:g}: a cubic that destabilizes like the linear "
-            f"feedback, the subcritical design beta w^3 - gamma w^5), got beta = {beta:g}")
+            f"{beta_name} must be 0 (the linear, supercritical pitchfork design, with "
+            f"{gamma_name} 0) or of the sign of a_step ({config.a_step:g}: a cubic that "
+            f"destabilizes like the linear feedback, the subcritical design beta w^3 - "
+            f"gamma w^5), got {beta_name} = {beta:g}")
     if not gamma > 0.0:
         raise ParameterError(
-            f"gamma must be > 0 with the subcritical pitchfork design (beta = {beta:g}): "
-            f"the quintic bounds the jump at |w| ~ sqrt(beta / gamma), got gamma = {gamma:g}")
+            f"{gamma_name} must be > 0 with the subcritical pitchfork design ({beta_name} = "
+            f"{beta:g}): the quintic bounds the jump at |w| ~ sqrt(beta / gamma), got "
+            f"{gamma_name} = {gamma:g}")
     return True
 
 

@@ -1,0 +1,52 @@
+"""The scheduler node's per-leg pitchfork design (pitchfork_beta, pitchfork_gamma).
+
+No ROS graph: the node's configuration functions. Default 0, 0: the linear
+(supercritical) design; the subcritical design of the divergence at x = 1/4
+(``subcritical_pitchfork_law``: beta > 0, the sign of the upward steps, gamma > 0)
+reaches the leg's sweep; anything else is refused naming the node's parameter.
+"""
+from __future__ import annotations
+
+import pytest
+
+from bifmorph_nodes.core.interrogation.pitchfork import PitchforkSweep
+from bifmorph_nodes.core.validation import ParameterError
+from bifmorph_nodes.nodes.scheduler import PARAMETERS, _config, leg_config
+
+H = 0.0005
+#: The subcritical design of the b = 0 divergence at x = 1/4 (m = 80), rounded.
+SUBCRITICAL = {"pitchfork_beta": 2029.0, "pitchfork_gamma": 1.503e6}
+
+
+def _values(**changes):
+    values = {spec.name: spec.default for spec in PARAMETERS}
+    return {**values, "b_values": [-2.0, 0.0], "stations": [0.5, 0.25],
+            "kinds": ["hopf", "pitchfork"], **changes}
+
+
+def _pitchfork_sweep(values) -> PitchforkSweep:
+    (_, leg) = _config(values)["legs"]
+    return PitchforkSweep(leg_config(values, leg, H))
+
+
+def test_the_default_is_the_linear_design_and_the_hopf_leg_keeps_its_own():
+    values = _values()
+    sweep = _pitchfork_sweep(values)
+    assert not sweep.subcritical and (sweep.config.beta, sweep.config.gamma) == (0.0, 0.0)
+    (hopf, _) = _config(values)["legs"]
+    assert leg_config(values, hopf, H).beta == values["beta"]
+
+
+def test_the_subcritical_design_reaches_the_pitchfork_leg():
+    sweep = _pitchfork_sweep(_values(**SUBCRITICAL))
+    assert sweep.subcritical
+    assert (sweep.config.beta, sweep.config.gamma) == tuple(SUBCRITICAL.values())
+
+
+@pytest.mark.parametrize("changes,name", [
+    ({"pitchfork_beta": -1e4}, "pitchfork_beta must be 0"),
+    ({"pitchfork_beta": 2029.0}, "pitchfork_gamma must be > 0"),
+    ({"pitchfork_gamma": 1e6}, "pitchfork_beta must be 0")])
+def test_a_design_that_is_neither_is_refused_naming_the_parameter(changes, name):
+    with pytest.raises(ParameterError, match=name):
+        _config(_values(**changes))
