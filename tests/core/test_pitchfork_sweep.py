@@ -148,3 +148,20 @@ def test_a_design_that_is_neither_is_refused_by_name(gains, message):
     with pytest.raises(ParameterError, match=message):
         PitchforkSweep(SweepConfig(**{**CONFIG, **gains}))
 
+
+
+def test_status_reports_phase_gains_bracket_and_points(subcritical_run):
+    sweep = PitchforkSweep(SweepConfig(**CONFIG))
+    idle = sweep.status()
+    assert (idle.phase, idle.a, idle.b, idle.sim_time, idle.points) == ("idle", None, None,
+                                                                        None, 0)
+    sweep.start()
+    status = sweep.status()
+    assert (status.phase, status.a, status.b) == ("approaching", CONFIG["a_start"], 0.0)
+    assert status.bracket == (None, None) and status.predicted_a is None
+    assert status.frequencies == () and status.probes == 0 and status.growth_rate is None
+    _, finished, _ = subcritical_run
+    done = finished.status()
+    last = finished.points[-1]
+    assert (done.phase, done.points, done.b) == ("done", len(SUBCRITICAL_B), SUBCRITICAL_B[-1])
+    assert done.bracket[0] <= last.a <= done.bracket[1] and done.probes >= last.probes

@@ -108,3 +108,21 @@ class SweepStatus:
     probes: int
     points: int
     sim_time: float | None
+
+
+class StatusMixin:
+    """The :class:`SweepStatus` of a sweep state machine (the flutter and the pitchfork
+    sweep): its ``phase``, gains ``_a``, ``_b``, bracket ends ``_lower``, ``_upper``,
+    ``_probes`` (the last one's ``growth_rate``), ``points``, ``_time`` and ``_b_start``."""
+
+    def _status(self, *, predicted_a: float | None, frequencies: tuple[float, ...],
+                probes: int) -> SweepStatus:
+        last = self._probes[-1] if self._probes else None
+        return SweepStatus(
+            phase=self.phase, a=self._a, b=self._b,
+            bracket=(self._lower.a if self._lower else None,
+                     self._upper.a if self._upper else None),
+            predicted_a=predicted_a, growth_rate=last.growth_rate if last else None,
+            frequencies=frequencies, probes=probes, points=len(self.points),
+            sim_time=None if self._b_start is None or self._time is None
+            else self._time - self._b_start)

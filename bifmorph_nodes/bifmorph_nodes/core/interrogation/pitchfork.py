@@ -63,6 +63,7 @@ from .events import (
     MeasuredBoundaryPoint,
     PhaseChange,
     Progress,
+    StatusMixin,
     SweepStatus,
 )
 from .probing import normal_cdf
@@ -131,7 +132,7 @@ class RealProbe:
     peak: float
 
 
-class PitchforkSweep:
+class PitchforkSweep(StatusMixin):
     """The pitchfork sweep state machine (see the module notes).
 
     Parameters
@@ -204,14 +205,7 @@ class PitchforkSweep:
 
     def status(self) -> SweepStatus:
         """Phase, gains, bracket and the last probe's real growth rate."""
-        last = self._probes[-1] if self._probes else None
-        return SweepStatus(
-            phase=self.phase, a=self._a, b=self._b,
-            bracket=(self._lower.a if self._lower else None,
-                     self._upper.a if self._upper else None),
-            predicted_a=None, growth_rate=last.growth_rate if last else None,
-            frequencies=(), probes=len(self._probes), points=len(self.points),
-            sim_time=None if self._time is None else self._time - self._b_start)
+        return self._status(predicted_a=None, frequencies=(), probes=len(self._probes))
 
     # -- samples -----------------------------------------------------------------------
 

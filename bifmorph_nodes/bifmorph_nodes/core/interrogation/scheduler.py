@@ -55,14 +55,21 @@ from .approach import ApproachMixin
 from .bisection import BisectionMixin
 from .config import SweepConfig
 from .confirmation import ConfirmationMixin
-from .events import Event, MeasuredBoundaryPoint, PhaseChange, Progress, SweepStatus
+from .events import (
+    Event,
+    MeasuredBoundaryPoint,
+    PhaseChange,
+    Progress,
+    StatusMixin,
+    SweepStatus,
+)
 from .probing import Dwell, Probe, ProbingMixin
 from .recovery import RecoveryMixin
 
 # -- events ------------------------------------------------------------------------------
 
 
-class SweepScheduler(ProbingMixin, ApproachMixin, BisectionMixin, ConfirmationMixin,
+class SweepScheduler(StatusMixin, ProbingMixin, ApproachMixin, BisectionMixin, ConfirmationMixin,
                      RecoveryMixin):
     """The sweep state machine (see the module notes).
 
@@ -160,17 +167,10 @@ class SweepScheduler(ProbingMixin, ApproachMixin, BisectionMixin, ConfirmationMi
     def status(self) -> SweepStatus:
         """Phase, gains, bracket, prediction and the last measurement."""
         last = self._probes[-1] if self._probes else None
-        return SweepStatus(
-            phase=self.phase, a=self._a, b=self._b,
-            bracket=(self._lower.a if self._lower else None,
-                     self._upper.a if self._upper else None),
+        return self._status(
             predicted_a=self._predicted,
-            growth_rate=last.growth_rate if last else None,
             frequencies=tuple(m.frequency for m in last.pair) if last else (),
-            probes=self._measured if self.config.strategy == "margin" else self._ramp_level,
-            points=len(self.points),
-            sim_time=None if self._b_start is None or self._time is None
-            else self._time - self._b_start)
+            probes=self._measured if self.config.strategy == "margin" else self._ramp_level)
 
     # -- the sample callback -------------------------------------------------------------
 
