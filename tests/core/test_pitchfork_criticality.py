@@ -59,6 +59,14 @@ def test_sdof_matches_section_2_1():
     sub = classify_pitchfork(plant, point, FeedbackLaw(beta=4.0, gamma=100.0))
     assert sub.kind == "subcritical"
     assert sub.jump_amplitude == pytest.approx(math.sqrt(4.0 / 100.0))  # sqrt(beta / gamma)
+    # the outer equilibria of (a - k) x + beta x^3 - gamma x^5 = 0, and their fold at
+    # a - k = -beta^2 / (4 gamma) (the jump's hysteresis)
+    for a in (2.97, 3.0, 3.2):
+        outer = (4.0 + math.sqrt(16.0 + 400.0 * (a - 3.0))) / 200.0
+        assert sub.outer_amplitude(a) == pytest.approx(math.sqrt(outer))
+    assert sub.fold_a == pytest.approx(3.0 - 16.0 / 400.0)
+    assert sub.outer_amplitude(2.95) is None
+    assert sup.fold_a is None and sup.outer_amplitude(3.2) is None
 
 
 def test_linear_feedback_gives_a_supercritical_branch_like_sqrt(quarter):
