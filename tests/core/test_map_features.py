@@ -158,12 +158,15 @@ def test_a_feature_model_over_other_candidates_is_refused(model):
 
 
 def test_message_like_points_carry_their_features():
-    """NaN: not measured; a sweep that saw no jump read no cycle, so its amplitude is NaN."""
+    """NaN or 0: not measured; a sweep that saw no jump read no cycle: amplitude NaN."""
     fields = dict(a=-420.0, b=0.0, a_lower=-420.2, a_upper=-419.8, station=0.5, kind="hopf",
                   amplitude=0.07, frequency=29.5, subcritical=True)
-    (jumped, waited, bare) = station_observations([
+    (jumped, waited, bare, default) = station_observations([
         SimpleNamespace(**fields), SimpleNamespace(**{**fields, "subcritical": False}),
-        SimpleNamespace(**{**fields, "amplitude": math.nan, "frequency": math.nan})])
+        SimpleNamespace(**{**fields, "amplitude": math.nan, "frequency": math.nan}),
+        SimpleNamespace(**{**fields, "amplitude": 0.0, "frequency": 0.0})])
     assert (jumped.amplitude, jumped.frequency) == (0.07, 29.5)
     assert math.isnan(waited.amplitude) and waited.frequency == 29.5
     assert math.isnan(bare.amplitude) and math.isnan(bare.frequency)
+    # a message's default 0: not measured
+    assert math.isnan(default.amplitude) and math.isnan(default.frequency)

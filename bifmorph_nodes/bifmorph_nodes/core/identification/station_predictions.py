@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from dataclasses import dataclass, replace
+from numbers import Real
 from typing import Sequence
 
 import numpy as np
@@ -110,9 +111,11 @@ def station_observations(points, name: str = "points") -> tuple[StationObservati
     bracket into ``sigma``), read with optional ``station`` (missing or None:
     :data:`DEFAULT_STATION`) and ``kind`` (missing or empty: :data:`DEFAULT_KIND`;
     case-insensitive) attributes: old points and messages mean a Hopf point at
-    x = 1/2. ``amplitude`` and ``frequency`` (missing or None: NaN) are kept
-    where they were measured; the amplitude of a point whose sweep saw no jump
-    (``subcritical`` false) is what it read while waiting, not a cycle's: NaN.
+    x = 1/2. ``amplitude`` and ``frequency`` are kept where they were
+    measured, else NaN: missing, None or not positive (a message's default 0;
+    an onset frequency and a cycle's amplitude are > 0), and the amplitude of
+    a point whose sweep saw no jump (``subcritical`` false: what it read while
+    waiting, not a cycle's).
     """
     items = point_list(points, name)
     out = []
@@ -123,18 +126,24 @@ def station_observations(points, name: str = "points") -> tuple[StationObservati
         base = as_observations([p], f"{name}[{i}]")[0]
         station = getattr(p, "station", None)
         kind = getattr(p, "kind", None) or DEFAULT_KIND
-        frequency = getattr(p, "frequency", None)
-        jumped = bool(getattr(p, "subcritical", True))
+        frequency = _measured(getattr(p, "frequency", None))
+        amplitude = _measured(base.amplitude) if getattr(p, "subcritical", True) else math.nan
         try:
             out.append(StationObservation(
                 station=DEFAULT_STATION if station is None else station,
                 kind=kind.lower() if isinstance(kind, str) else kind, a=base.a, b=base.b,
                 sigma=base.sigma, confirmed=base.confirmed,
-                amplitude=base.amplitude if jumped else math.nan,
-                frequency=math.nan if frequency is None else frequency))
+                amplitude=amplitude, frequency=frequency))
         except ParameterError as exc:
             raise ParameterError(f"{name}[{i}]: {exc}") from None
     return tuple(out)
+
+
+def _measured(value) -> float:
+    """A feature's value, NaN unless a positive number (see :func:`station_observations`)."""
+    if isinstance(value, Real) and not isinstance(value, bool) and value > 0:
+        return float(value)
+    return math.nan
 
 
 class PanelBoundaryModel(ModelHopfMixin):
