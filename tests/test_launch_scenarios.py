@@ -28,7 +28,7 @@ SOURCE = Path(__file__).resolve().parents[1] / "bifmorph_nodes"
 LAUNCH_FILE = SOURCE / "launch" / "bifmorph.launch.py"
 CONFIG = SOURCE / "config"
 #: The scenario files shipped in config/ (independent of the code under test: listed by hand).
-SHIPPED = ("healthy", "mid10", "mid20", "quarter10")
+SHIPPED = ("healthy", "mid10", "mid20", "multiple", "quarter10")
 
 
 def test_known_scenarios_are_healthy_and_the_shipped_files():
@@ -48,7 +48,7 @@ def test_unknown_scenario_names_the_argument_the_value_and_the_valid_ones(bogus)
         scenario_files(bogus, CONFIG, argument="--scenario")
     message = str(error.value)
     assert message.startswith(f"--scenario: unknown scenario {bogus!r}")
-    assert "valid: healthy, mid10, mid20, quarter10" in message
+    assert "valid: healthy, mid10, mid20, multiple, quarter10" in message
 
 
 def test_a_new_scenario_file_is_a_valid_scenario(tmp_path):
@@ -64,6 +64,9 @@ def test_scenario_damage_reads_the_shipped_truth():
     # config/scenario_quarter10.yaml: 10 % over one section (1/80) at x = 1/4
     assert scenario_damage("quarter10", CONFIG) == (DamageRegion(0.25, 1 / 80, 0.1),)
     assert scenario_damage("healthy", CONFIG) == ()
+    # config/scenario_multiple.yaml: the paper's multiple case, 20 % at 1/2 + 10 % at 1/4
+    assert scenario_damage("multiple", CONFIG) == (DamageRegion(0.5, 1 / 80, 0.2),
+                                                   DamageRegion(0.25, 1 / 80, 0.1))
 
 
 # --- the launch file itself, with stand-ins for launch / launch_ros -----------------------
@@ -122,8 +125,9 @@ def test_launch_file_gives_every_node_the_scenario_file(launch_file, recorder):
 def test_launch_file_stops_on_an_unknown_scenario(launch_file):
     description = launch_file.generate_launch_description()
     opaque = description.args[0][-1]
-    with pytest.raises(UnknownScenarioError, match=r"scenario: unknown scenario 'bogus'; "
-                                                   r"valid: healthy, mid10, mid20, quarter10"):
+    with pytest.raises(UnknownScenarioError,
+                       match=r"scenario: unknown scenario 'bogus'; "
+                             r"valid: healthy, mid10, mid20, multiple, quarter10"):
         opaque.kwargs["function"]({"scenario": "bogus"})
 
 

@@ -26,7 +26,7 @@ def parse_error(capsys, *argv) -> str:
 def test_unknown_scenario_stops_before_anything_runs(capsys):
     err = parse_error(capsys, "--scenario", "bogus")
     assert "argument --scenario: unknown scenario 'bogus'; " \
-           "valid: healthy, mid10, mid20, quarter10" in err
+           "valid: healthy, mid10, mid20, multiple, quarter10" in err
 
 
 @pytest.mark.parametrize(("text", "expected"), [

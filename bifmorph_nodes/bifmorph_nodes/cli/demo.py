@@ -10,8 +10,12 @@ run's points as the measured baseline of the model-less estimate.
 
 A damaged run is a shipped scenario (``--scenario``, a ``config/scenario_<name>.yaml``)
 or any damage (``--damage X:WIDTH:LEVEL``, repeatable: one panel with every region),
-handed to the plant as its ``damage_*`` parameters. Several stations are not
-there yet (a later issue): the plant has one sensor and one actuator.
+handed to the plant as its ``damage_*`` parameters.
+
+Then a planned multi-station interrogation maps the damage over the whole
+panel (:mod:`.demo_map`): the shipped plan, or ``--plan FILE``, of 10 % at
+x = 1/4 and the paper's multiple case; ``--map-only`` runs just that part,
+``--no-map`` just the single-station one.
 """
 from __future__ import annotations
 
@@ -27,6 +31,7 @@ from ..core.analysis.stability import SampledLoop
 from ..core.models.panel import DamageRegion, PanelModel, PanelParameters
 from ..core.validation import ParameterError, require_positive, require_sorted_finite
 from ..tools.scenarios import HEALTHY, installed_config_dir, scenario_damage, scenario_file
+from . import demo_map
 from ._common import parse_damage
 
 #: Damaged scenario of a demo given neither ``--scenario`` nor ``--damage``.
@@ -64,7 +69,33 @@ def register(subparsers) -> None:
     parser.add_argument("--timeout", type=float, default=900.0,
                         help="wall seconds allowed per scenario")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    part = parser.add_mutually_exclusive_group()
+    part.add_argument("--map-only", action="store_true",
+                      help="run only the planned multi-station damage map")
+    part.add_argument("--no-map", action="store_true",
+                      help="run only the paper's single-station interrogation")
+    parser.add_argument("--plan", type=_plan_argument, default=None, metavar="FILE",
+                        help="plan of the damage map: a parameter file written by "
+                             f"`bifmorph plan` (default: the shipped config/{demo_map.DEMO_PLAN})")
+    parser.add_argument("--map-scenario", action="append", type=_map_scenario_argument,
+                        help="scenario of a map run (repeatable; default: "
+                             f"{', '.join(demo_map.MAP_SCENARIOS)})")
     parser.set_defaults(func=run)
+
+
+def _plan_argument(text: str) -> Path:
+    try:
+        demo_map.read_plan(Path(text))
+    except ParameterError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix("--plan: ")) from None
+    return Path(text)
+
+
+def _map_scenario_argument(text: str) -> str:
+    try:
+        return demo_map.check_scenario(text)
+    except ParameterError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix("--map-scenario: ")) from None
 
 
 def _scenario_argument(text: str) -> str:
@@ -115,13 +146,17 @@ def predicted_points(damage: tuple[DamageRegion, ...], b_values, period: float) 
 def run(args) -> int:
     b_values = list(require_sorted_finite("--b", args.b_values))
     period = require_positive("--period", args.period)
-    runs = {HEALTHY: (), **damaged_runs(args)}
+    runs = {} if args.map_only else {HEALTHY: (), **damaged_runs(args)}
+    map_runs = {} if args.no_map else demo_map.map_truths(
+        args.map_scenario or demo_map.MAP_SCENARIOS)
+    plan_file = args.plan or demo_map.default_plan()
+    plan = demo_map.read_plan(plan_file)
     from ..tools.session import run_interrogation
 
     out = args.output_dir.resolve()
     out.mkdir(parents=True, exist_ok=True)
     domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
-    summary = {"b_values": b_values, "control_period": period, "scenarios": {}}
+    summary = {"b_values": b_values, "control_period": period, "scenarios": {}, "maps": {}}
     started = time.monotonic()
     baseline_file = out / "healthy" / "points.json"
     for scenario, truth in runs.items():
@@ -157,6 +192,28 @@ def run(args) -> int:
             print(f"!! {scenario}: the detector's {method} estimate failed: {reason}",
                   flush=True)
         entry["failed_estimates"] = result.failed_estimates
+    if map_runs:
+        summary["plan"] = {"file": str(plan_file), "points": len(plan["scheduler.b_values"]),
+                           "stations": sorted(set(plan["scheduler.stations"])),
+                           "parameters": plan}
+    for scenario, truth in map_runs.items():
+        name = demo_map.map_run_name(scenario)
+        run_dir = out / name
+        overrides = {**plan, "plant.control_period": period, "monitor.control_period": period,
+                     "recorder.bag_name": str(run_dir / "bag"),
+                     "monitor.path": str(run_dir / "monitor.rrd"),
+                     **demo_map.truth_overrides(truth)}
+        print(f"\n== {name}: planned interrogation, {summary['plan']['points']} points at "
+              f"stations {summary['plan']['stations']} (h = {period:g}) ==", flush=True)
+        result = run_interrogation(scenario, overrides=overrides, without=args.without,
+                                   output_dir=run_dir, timeout=args.timeout,
+                                   domain_id=domain_id, progress=_progress(name),
+                                   expect_map=True)
+        write_points(run_dir / "points.json", result.points)
+        entry = {**demo_map.map_entry(result, truth), "scenario": scenario}
+        summary["maps"][name] = entry
+        if entry["failure"]:
+            print(f"!! {name}: {entry['failure']}", flush=True)
     summary["wall_time"] = time.monotonic() - started
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
     if args.json:
@@ -165,7 +222,7 @@ def run(args) -> int:
         print(format_summary(summary, out))
     complete = all(s["phase"] == "done" and len(s["points"]) == len(b_values)
                    and not s["failed_estimates"] for s in summary["scenarios"].values())
-    return 0 if complete else 1
+    return 0 if complete and not any(m["failure"] for m in summary["maps"].values()) else 1
 
 
 def write_points(path: Path, points: list[dict]) -> None:
@@ -192,7 +249,20 @@ def _json_default(value):
 
 
 def format_summary(summary: dict, out: Path) -> str:
-    """The demo's tables: boundary points vs prediction, estimates vs truth."""
+    """The demo's tables: boundary points vs prediction, estimates vs truth, the maps."""
+    lines = format_single_station(summary) if summary["scenarios"] else []
+    if summary.get("maps"):
+        lines.append(demo_map.format_maps(summary))
+    runs = {**summary["scenarios"], **summary.get("maps", {})}
+    lines += ["", "Loop speed: " + ", ".join(
+        f"{name} {entry['steps_per_second']:.0f} samples/s" for name, entry in runs.items()),
+        f"Total {summary['wall_time']:.0f} s. Outputs in {out}: summary.json and per "
+        "run the node logs, bag/ (MCAP) and monitor.rrd (open with `rerun`)."]
+    return "\n".join(lines)
+
+
+def format_single_station(summary: dict) -> list[str]:
+    """Boundary points vs prediction and estimates vs truth of the single-station runs."""
     lines = ["", "Boundary points (sampled loop, h = "
              f"{summary['control_period']:g}): measured vs the core's prediction", "",
              f"{'scenario':<10} {'b':>6} {'measured a':>11} {'95% interval':>22} "
@@ -223,10 +293,5 @@ def format_summary(summary: dict, out: Path) -> str:
             lines.append(f"{name:<10} {truth_text:<18} {method:<12} "
                          f"{detected:<9} {location:<15} {level:<15} "
                          f"{e['summary']}")
-    lines += ["", "Loop speed: " + ", ".join(
-        f"{name} {entry['steps_per_second']:.0f} samples/s" for name, entry in
-        summary["scenarios"].items()),
-        f"Total {summary['wall_time']:.0f} s. Outputs in {out}: summary.json and per "
-        "scenario the node logs, bag/ (MCAP) and monitor.rrd (open with `rerun`)."]
-    return "\n".join(lines)
+    return lines
 

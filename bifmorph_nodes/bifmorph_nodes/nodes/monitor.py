@@ -43,7 +43,7 @@ import math
 import os
 import signal
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -146,6 +146,11 @@ PARAMETERS = (
                   "drawn times this", low=0.0, read_only=True),
     ParameterSpec("amplitude_display_scale", DisplayScales.amplitude, "amplitude vs b: "
                   "amplitude drawn times this", low=0.0, read_only=True),
+    ParameterSpec("truth_locations", [0.0], "true damage locations, when known (a simulated "
+                  "scenario), drawn on the damage map (X/l)", read_only=True,
+                  constraints="one per truth_levels entry"),
+    ParameterSpec("truth_levels", [0.0], "their stiffness losses in [0, 1); a level-0 entry "
+                  "is no damage", read_only=True),
 )
 
 
@@ -166,6 +171,8 @@ class MonitorConfig:
     predict_boundary: bool
     boundary: BoundaryRequest
     scales: DisplayScales
+    #: The true damages drawn on the damage map, (location, level) each.
+    truth: tuple[tuple[float, float], ...] = ()
 
 
 def build_config(values: dict) -> MonitorConfig:
@@ -179,6 +186,7 @@ def build_config(values: dict) -> MonitorConfig:
     control_period = require_positive("control_period", values["control_period"],
                                       allow_zero=True)
     return MonitorConfig(
+        truth=truth_from_lists(values["truth_locations"], values["truth_levels"]),
         sink=SinkConfig(kind=values["sink"], path=values["path"], url=values["url"],
                         grpc_port=values["grpc_port"], web_port=values["web_port"]),
         recording_id=values["recording_id"],
@@ -199,6 +207,25 @@ def build_config(values: dict) -> MonitorConfig:
                              velocity=values["velocity_display_scale"],
                              deflection=values["deflection_display_scale"],
                              amplitude=values["amplitude_display_scale"]))
+
+
+def truth_from_lists(locations, levels) -> tuple[tuple[float, float], ...]:
+    """``truth_locations``/``truth_levels`` as (location, level) pairs, level-0 entries dropped.
+
+    Raises
+    ------
+    ParameterError
+        For lists of different lengths, a location outside [0, 1] or a level outside [0, 1).
+    """
+    if len(locations) != len(levels):
+        raise ParameterError(f"truth_locations and truth_levels must have the same length, "
+                             f"got {len(locations)} and {len(levels)}")
+    for x, level in zip(locations, levels, strict=True):
+        if not (0.0 <= x <= 1.0 and 0.0 <= level < 1.0):
+            raise ParameterError(f"truth: location {x!r} must lie in [0, 1] and level "
+                                 f"{level!r} in [0, 1)")
+    return tuple((float(x), float(level)) for x, level in zip(locations, levels, strict=True)
+                 if level != 0.0)
 
 
 # -- messages -> records (pure) -------------------------------------------------------------
@@ -499,7 +526,7 @@ class MonitorNode(Node):
             self.problems.note(topics.DAMAGE_MAP, "failed map", msg.reason)
             return
         t = self.views.clock.from_stamp(stamp_seconds(msg.header))
-        self.views.damage_map(t, damage_map_from_msg(msg))
+        self.views.damage_map(t, replace(damage_map_from_msg(msg), truth=self._config.truth))
 
     def _on_estimate(self, msg: DamageEstimate) -> None:
         t = self.views.clock.from_stamp(stamp_seconds(msg.header))
