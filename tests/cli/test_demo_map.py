@@ -59,7 +59,8 @@ def result_with_map(damages, points_used=7):
         damage_map={"status": 0, "reason": "", "points_used": points_used,
                     "damages": damages, "locations": locations,
                     "identifiable": [True] * len(locations),
-                    "identifiable_regions": [[0.00625, 0.99375]], "summary": "s"})
+                    "identifiable_regions": [[0.00625, 0.99375]], "summary": "s",
+                    "low_confidence": False})
 
 
 def summary_of(entry):
@@ -75,6 +76,7 @@ def test_the_table_says_when_a_damage_is_missed_and_when_the_truth_is_inconsiste
     assert "20% at 0.5" in text and "0.190±0.001" in text and "0.500±0.004" in text
     assert "found (dx +0.000, dlevel -0.010); truth outside the consistent locations" in text
     assert "10% at 0.25" in text and "not found" in text
+    assert "LOW CONFIDENCE" not in text
 
 
 def test_a_map_that_failed_or_never_came_is_a_failure_with_its_reason():

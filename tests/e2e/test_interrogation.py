@@ -1,16 +1,30 @@
 """End to end: the whole node set as separate processes, talking over DDS.
 
-Three interrogations run once per test session, one after the other, each
-on its own ROS domain: the healthy panel over five b values, 10 % one-section
-stiffness loss at x = 1/2, and 10 % at x = 1/4. (Run concurrently, three
-loops and their schedulers and detectors overcommit the two cores here: a
-plant then waits over its 1 s command timeout now and then and goes SAFE,
-which is the right answer of the plant and the wrong test of the sweep.)
+Four interrogations run once per test session, one after the other, each on
+its own ROS domain (run concurrently, several loops and their schedulers and
+detectors overcommit the two cores here). Three are small planned
+interrogations (issue 15): the paper's flutter points at x = 1/2 and a few
+divergence (pitchfork) points at stations 1/4 and 1/2, so the single-station
+assertions stay and the detector's damage map of the whole panel is checked too:
+
+* healthy: flutter points at five b and the pitchfork at 1/4 (b = 0); no damage
+  anywhere on the map;
+* mid10: 10 % one-section stiffness loss at x = 1/2, flutter points at b = -2, 2 only;
+* quarter10: 10 % at x = 1/4, the flutter point at b = 0 and the two pitchforks;
+  the map locates it within +-0.025 with a level of 0.10 +- 0.02;
+* multiple: the paper's multiple case, 20 % at 1/2 + 10 % at 1/4, pitchforks only
+  (cheaper than flutter points: ~25 s each here, a flutter point ~55 s) at 1/4 and 1/2
+  (b = 0, 5) and 3/4 (b = 0), five points for two damages (each a level and a location,
+  one degree of freedom left); the map finds both.
+
 Every assertion compares with independent numbers: the core's eigenvalue
-prediction for the same sampled loop, and the damage put into the plant.
+prediction for the same sampled loop at the point's own station and kind, and
+the damage put into the plant.
 
 The control period is 0.001 (not the default 0.0005) to halve the samples
-per time unit; the predictions are for that same sampled loop.
+per time unit; the predictions are for that same sampled loop. The pitchfork
+points are swept to a coarse tolerance (:data:`PITCHFORK_TOLERANCE`), enough
+for the map's assertions.
 """
 from __future__ import annotations
 
@@ -18,33 +32,97 @@ import math
 
 import pytest
 
-from bifmorph_msgs.msg import PlantStatus
+from bifmorph_msgs.msg import BoundaryPoint, DamageMap, PlantStatus
 from bifmorph_nodes.bag.reader import open_bag
 from bifmorph_nodes.cli.demo import predicted_points
-from bifmorph_nodes.core.models.panel import section_damage
+from bifmorph_nodes.core.analysis.boundary import pitchfork_point
+from bifmorph_nodes.core.analysis.stability import SampledLoop
+from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters, section_damage
 from bifmorph_nodes.tools.session import run_interrogation
 
 PERIOD = 0.001
 HEALTHY_B = [-4.0, -2.0, 0.0, 2.0, 4.0]
 MID_B = [-2.0, 2.0]
 QUARTER_B = [0.0]
+MULTIPLE_B: list[float] = []
+#: The paper's station, where the flutter (Hopf) points are swept.
+FLUTTER_STATION = 0.5
+#: Relative bracket width of the pitchfork points. Sigma of a point is
+#: tolerance / (2 x 1.96) of |a|; on the station's node 10 % loss moves a* by
+#: -9.1 %, so the level's sd is ~ tolerance / 3.6 = 0.0014: 14 times inside the
+#: +-0.02 asked, and the node's peak (the neighbours move a* by far less) keeps
+#: the location on it. Five times the sweep's default, as the 2-entry plan test had.
+PITCHFORK_TOLERANCE = 5e-3
+#: The plant's SAFE state after its command timeout is the answer to a loop that
+#: stalls in wall time; a loaded machine stalls now and then (tests/e2e/test_determinism.py).
+COMMAND_TIMEOUT = 30.0
 #: High-rate topics left out of the end-to-end bags (the example bags in bags/ keep them).
 SAMPLE_TOPICS = (r"(/rosout|/parameter_events|.*/plant/shape|.*/sensor/sample"
                  r"|.*/actuator/command|/clock)")
 #: The plant's hard displacement limit (config/bifmorph.yaml).
 HARD_LIMIT = 1.0
+#: Pitchfork entries (station, b) of each run after its flutter points.
+PITCHFORKS = {
+    "healthy": [(0.25, 0.0)],
+    "mid10": [],
+    "quarter10": [(0.25, 0.0), (0.5, 0.0)],
+    "multiple": [(0.25, 0.0), (0.25, 5.0), (0.5, 0.0), (0.5, 5.0), (0.75, 0.0)],
+}
 RUNS = {
     "healthy": ("healthy", HEALTHY_B),
     "mid10": ("mid10", MID_B),
     "quarter10": ("quarter10", QUARTER_B),
+    "multiple": ("multiple", MULTIPLE_B),
+}
+#: The truth of each scenario (config/scenario_<name>.yaml), for the predictions.
+TRUTH = {
+    "healthy": (),
+    "mid10": (section_damage(0.5, 0.10),),
+    "quarter10": (section_damage(0.25, 0.10),),
+    "multiple": (section_damage(0.5, 0.20), section_damage(0.25, 0.10)),
 }
 
-pytestmark = [pytest.mark.timeout(900), pytest.mark.slow]
+
+def pitchfork_a(truth, station: float, b: float) -> float:
+    """The core's pitchfork a* of the true panel at ``station`` (exact, every sampled loop)."""
+    panel = PanelModel(PanelParameters(damage=tuple(truth), sensor_location=station,
+                                       actuator_location=station))
+    return pitchfork_point(panel, b, SampledLoop(PERIOD, hold="integrator")).a
+
+
+def plan_overrides(name: str) -> dict:
+    """The scheduler's plan of run ``name``: its flutter points at x = 1/2, then its
+    pitchforks, each approached from its healthy a* (a planner's ``expected_a``)."""
+    pitchforks = PITCHFORKS[name]
+    if not pitchforks:
+        return {}
+    flutter = RUNS[name][1]
+    stations = [FLUTTER_STATION] * len(flutter) + [x for x, _ in pitchforks]
+    return {
+        "plant.stations": sorted(set(stations)),
+        "scheduler.stations": stations,
+        "scheduler.b_values": flutter + [b for _, b in pitchforks],
+        "scheduler.kinds": ["hopf"] * len(flutter) + ["pitchfork"] * len(pitchforks),
+        "scheduler.tolerances": [0.0] * len(flutter) + [PITCHFORK_TOLERANCE] * len(pitchforks),
+        "scheduler.expected_a": [0.0] * len(flutter) + [pitchfork_a((), x, b)
+                                                        for x, b in pitchforks],
+    }
+
+
+def entries(name: str) -> list[tuple[float, int, float]]:
+    """(station, kind, b) of every point run ``name`` must give, in plan order."""
+    return ([(FLUTTER_STATION, BoundaryPoint.KIND_HOPF, b) for b in RUNS[name][1]]
+            + [(x, BoundaryPoint.KIND_PITCHFORK, b) for x, b in PITCHFORKS[name]])
+
+
+#: The four runs happen in the first test's setup (measured here, two loaded cores:
+#: 6 min for healthy alone).
+pytestmark = [pytest.mark.timeout(1800), pytest.mark.slow]
 
 
 @pytest.fixture(scope="session")
 def interrogations(tmp_path_factory, ros_domain_pool):
-    """Run the three scenarios in turn; returns {name: (SessionResult, run_dir)}."""
+    """Run the four scenarios in turn; returns {name: (SessionResult, run_dir)}."""
     results = {}
     errors = []
 
@@ -53,17 +131,18 @@ def interrogations(tmp_path_factory, ros_domain_pool):
             results[name] = (run_interrogation(
                 scenario, overrides={
                     "scheduler.b_values": b_values, "plant.control_period": PERIOD,
+                    "plant.command_timeout": COMMAND_TIMEOUT,
                     "recorder.bag_name": str(run_dir / "bag"),
                     # the plant's status carries the running max of |w| over the whole
                     # panel at every step: recording it (not every sample) bounds |w|
                     # over the whole run at a fraction of the recorder's cost
-                    "recorder.exclude": SAMPLE_TOPICS},
+                    "recorder.exclude": SAMPLE_TOPICS, **plan_overrides(name)},
                 without=("monitor",), output_dir=run_dir, timeout=800,
                 domain_id=domain_id, progress=lambda m: None), run_dir)
         except Exception as error:  # reported by the tests
             errors.append(f"{name}: {error!r}")
 
-    for (name, (scenario, b_values)), domain_id in zip(RUNS.items(), ros_domain_pool(3),
+    for (name, (scenario, b_values)), domain_id in zip(RUNS.items(), ros_domain_pool(len(RUNS)),
                                                          strict=True):
         run(name, scenario, b_values, domain_id, tmp_path_factory.mktemp(name))
     assert not errors, errors
@@ -72,6 +151,11 @@ def interrogations(tmp_path_factory, ros_domain_pool):
 
 def _predicted(truth, b):
     return predicted_points(truth, [b], PERIOD)[0]
+
+
+def _flutter_points(result) -> list[dict]:
+    """The run's flutter points (at x = 1/2): the single-station estimate's."""
+    return [p for p in result.points if p["kind"] == BoundaryPoint.KIND_HOPF]
 
 
 def _model_based(result):
@@ -84,14 +168,76 @@ def test_every_sweep_completes_and_every_node_exits_cleanly(interrogations, name
     logs = {p.name: p.read_text()[-2000:] for p in run_dir.glob("*.log")}
     assert result.phase == "done", logs.get("scheduler.log")
     assert not result.timed_out
-    assert len(result.points) == len(RUNS[name][1])
+    assert len(result.points) == len(entries(name))
     assert set(result.exit_codes.values()) == {0}, (result.exit_codes, logs)
     assert result.plant_faults == []
 
 
+@pytest.mark.parametrize("name", [n for n in RUNS if PITCHFORKS[n]])
+def test_every_point_is_tagged_with_its_station_and_kind_and_lies_at_its_prediction(
+        interrogations, name):
+    """A point measured at the wrong station or of the wrong kind misses its own
+    station's prediction by far (the flutter point at 1/2 is a = -461.6, the pitchfork
+    at 1/4 +57.45, at 1/2 +30.42)."""
+    result, run_dir = interrogations[name]
+    got = [(p["station_position"], p["kind"], p["b"]) for p in result.points]
+    assert got == entries(name)
+    for point in result.points:
+        assert point["sensor_location"] == point["actuator_location"] == \
+            point["station_position"]
+        if point["kind"] == BoundaryPoint.KIND_PITCHFORK:
+            expected = pitchfork_a(TRUTH[name], point["station_position"], point["b"])
+            assert abs(point["a"] - expected) <= 2 * PITCHFORK_TOLERANCE * abs(expected), \
+                (point, expected)
+        else:
+            expected = _predicted(TRUTH[name], point["b"])
+            assert abs(point["a"] - expected) / abs(expected) < 0.005, (point, expected)
+    # the plant moved the collocated pair from the flutter station to the first pitchfork's
+    assert f"station x=0.5 -> x={PITCHFORKS[name][0][0]:g}" in (run_dir / "plant.log").read_text()
+
+
+def _map(name, interrogations) -> dict:
+    result, _ = interrogations[name]
+    damage_map = result.damage_map
+    assert damage_map is not None, "the detector published no damage map"
+    assert damage_map["status"] == DamageMap.STATUS_OK, damage_map["reason"]
+    assert damage_map["points_used"] == len(result.points)
+    assert sorted(damage_map["stations"]) == sorted({x for x, _, _ in entries(name)})
+    return damage_map
+
+
+def test_healthy_map_has_no_damage_anywhere(interrogations):
+    damage_map = _map("healthy", interrogations)
+    assert not damage_map["damage_detected"], damage_map["summary"]
+    assert damage_map["damages"] == []
+    # and it could have seen one: both stations' nodes are identifiable
+    for station in (0.25, 0.5):
+        i = min(range(len(damage_map["locations"])),
+                key=lambda k: abs(damage_map["locations"][k] - station))
+        assert damage_map["identifiable"][i], (station, damage_map["summary"])
+
+
+def test_quarter_panel_damage_is_located_and_graded_by_the_map(interrogations):
+    damage_map = _map("quarter10", interrogations)
+    assert len(damage_map["damages"]) == 1, damage_map["summary"]
+    damage = damage_map["damages"][0]
+    assert abs(damage["location"] - 0.25) <= 0.025, damage_map["summary"]
+    assert abs(damage["level"] - 0.10) <= 0.02, damage_map["summary"]
+
+
+def test_both_damages_of_the_multiple_case_are_found(interrogations):
+    damage_map = _map("multiple", interrogations)
+    found = sorted((d["location"], d["level"]) for d in damage_map["damages"])
+    assert len(found) == 2, damage_map["summary"]
+    for (x, level), (x_true, level_true) in zip(found, [(0.25, 0.10), (0.5, 0.20)],
+                                                strict=True):
+        assert abs(x - x_true) <= 0.025, damage_map["summary"]
+        assert abs(level - level_true) <= 0.02, damage_map["summary"]
+
+
 def test_healthy_hopf_point_at_b0_matches_the_sampled_loop_prediction(interrogations):
     result, _ = interrogations["healthy"]
-    point = next(p for p in result.points if p["b"] == 0.0)
+    point = next(p for p in _flutter_points(result) if p["b"] == 0.0)
     predicted = _predicted((), 0.0)
     assert abs(point["a"] - predicted) / abs(predicted) < 0.005
     assert point["a_lower"] <= predicted <= point["a_upper"] or \
@@ -102,7 +248,7 @@ def test_healthy_hopf_point_at_b0_matches_the_sampled_loop_prediction(interrogat
 
 def test_healthy_boundary_over_five_b_matches_the_prediction(interrogations):
     result, _ = interrogations["healthy"]
-    measured = {p["b"]: p["a"] for p in result.points}
+    measured = {p["b"]: p["a"] for p in _flutter_points(result)}
     assert sorted(measured) == HEALTHY_B
     for b, a in measured.items():
         predicted = _predicted((), b)
@@ -128,7 +274,7 @@ def test_mid_panel_damage_is_found_with_level_and_location(interrogations):
     located = abs(estimate["best_location"] - 0.5) <= 0.05
     assert located or any(abs(x - 0.5) < 1e-9 for x in estimate["identifiable_set"]), \
         estimate["summary"]
-    for b, point in ((p["b"], p) for p in interrogations["mid10"][0].points):
+    for b, point in ((p["b"], p) for p in _flutter_points(interrogations["mid10"][0])):
         predicted = _predicted((section_damage(0.5, 0.10),), b)
         assert abs(point["a"] - predicted) / abs(predicted) < 0.005
 

@@ -193,7 +193,8 @@ def run(args) -> int:
                   flush=True)
         entry["failed_estimates"] = result.failed_estimates
     if map_runs:
-        summary["plan"] = {"file": str(plan_file), "points": len(plan["scheduler.b_values"]),
+        shown = f"config/{demo_map.DEMO_PLAN}" if args.plan is None else str(plan_file)
+        summary["plan"] = {"file": shown, "points": len(plan["scheduler.b_values"]),
                            "stations": sorted(set(plan["scheduler.stations"])),
                            "parameters": plan}
     for scenario, truth in map_runs.items():

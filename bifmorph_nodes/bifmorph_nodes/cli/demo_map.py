@@ -205,6 +205,8 @@ def format_maps(summary: dict) -> str:
                          "no damage found: right")
         m = entry["damage_map"]
         regions = ", ".join(f"[{a:.3f}, {b:.3f}]" for a, b in m["identifiable_regions"])
-        lines.append(f"{'':<10} map of {m['points_used']} points in {entry['wall_time']:.0f} s"
-                     f"; identifiable: {regions or 'nowhere'}; {m['summary']}")
+        confidence = "; LOW CONFIDENCE (see the summary in summary.json)" \
+            if m["low_confidence"] else ""
+        lines.append(f"{'':<10} map of {m['points_used']} points, run {entry['wall_time']:.0f} s"
+                     f"; identifiable x in {regions or 'nowhere'}{confidence}")
     return "\n".join(lines)
