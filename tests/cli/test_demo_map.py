@@ -10,7 +10,7 @@ import math
 import pytest
 
 from bifmorph_nodes.cli import build_parser
-from bifmorph_nodes.cli.demo_map import (
+from bifmorph_nodes.cli._demo_map import (
     DEMO_PLAN,
     default_plan,
     format_maps,

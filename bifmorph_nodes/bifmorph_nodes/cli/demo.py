@@ -13,7 +13,7 @@ or any damage (``--damage X:WIDTH:LEVEL``, repeatable: one panel with every regi
 handed to the plant as its ``damage_*`` parameters.
 
 Then a planned multi-station interrogation maps the damage over the whole
-panel (:mod:`.demo_map`): the shipped plan, or ``--plan FILE``, of 10 % at
+panel (:mod:`._demo_map`): the shipped plan, or ``--plan FILE``, of 10 % at
 x = 1/4 and the paper's multiple case; ``--map-only`` runs just that part,
 ``--no-map`` just the single-station one.
 """
@@ -31,7 +31,7 @@ from ..core.analysis.stability import SampledLoop
 from ..core.models.panel import DamageRegion, PanelModel, PanelParameters
 from ..core.validation import ParameterError, require_positive, require_sorted_finite
 from ..tools.scenarios import HEALTHY, installed_config_dir, scenario_damage, scenario_file
-from . import demo_map
+from . import _demo_map as demo_map
 from ._common import parse_damage
 
 #: Damaged scenario of a demo given neither ``--scenario`` nor ``--damage``.
