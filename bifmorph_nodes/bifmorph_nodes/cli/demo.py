@@ -1,4 +1,4 @@
-"""``bifmorph demo``: interrogate a healthy and a damaged panel end to end.
+"""``bifmorph demo``: interrogate a healthy and a damaged panel end to end, then map damage.
 
 Starts the whole node set (plant, controller, scheduler, detector, recorder,
 monitor) as separate processes for each scenario, sweeps the Hopf boundary
@@ -48,7 +48,8 @@ DEMO_PERIOD = 0.001
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser("demo", help="interrogate a healthy and a damaged panel "
-                                   "over ROS 2 and compare with the truth",
+                                   "over ROS 2, map damage with a planned multi-station "
+                                   "interrogation, and compare with the truth",
                                    description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", action="append", type=_scenario_argument,
                         help="damaged scenario to run after the healthy one: a "

@@ -96,11 +96,10 @@ class SessionResult:
     damage_map: dict | None = None
     #: Whether the run waits for a damage map of every point (a plan).
     map_expected: bool = False
-    exit_codes: dict[str, int] = field(default_factory=dict)
-    output_dir: str = ""
-
     #: Station of the detector's single-station estimate (its ``sensor_location``).
     estimate_station: float = PAPER_STATION
+    exit_codes: dict[str, int] = field(default_factory=dict)
+    output_dir: str = ""
 
     @property
     def answered(self) -> bool:
