@@ -119,6 +119,9 @@ def test_a_bad_plan_file_stops_the_demo_before_anything_starts(tmp_path, capsys)
     bad.write_text("scheduler:\n  ros__parameters:\n    b_values: [0.0]\n")
     with pytest.raises(ParameterError, match="has no scheduler stations, kinds"):
         read_plan(bad)
+    bad.write_text("scheduler: 3\n")
+    with pytest.raises(ParameterError, match="section 'scheduler' has no ros__parameters"):
+        read_plan(bad)
 
 
 def test_the_shipped_plan_approaches_each_entry_from_its_healthy_pitchfork():

@@ -56,8 +56,11 @@ def read_plan(path: Path, *, argument: str = "--plan") -> dict:
                              f" (allowed: {', '.join(PLAN_NODES)}, as bifmorph plan writes)")
     overrides = {}
     for node, section in content.items():
-        for name, value in ((section or {}).get("ros__parameters") or {}).items():
-            overrides[f"{node}.{name}"] = value
+        parameters = section.get("ros__parameters") if isinstance(section, dict) else None
+        if not isinstance(parameters, dict):
+            raise ParameterError(f"{argument}: {str(path)!r}: section {node!r} has no "
+                                 "ros__parameters mapping (as bifmorph plan writes)")
+        overrides.update({f"{node}.{name}": value for name, value in parameters.items()})
     missing = [name for name in PLAN_ENTRIES if f"scheduler.{name}" not in overrides]
     if missing:
         raise ParameterError(f"{argument}: plan {str(path)!r} has no scheduler "
@@ -66,6 +69,7 @@ def read_plan(path: Path, *, argument: str = "--plan") -> dict:
 
 
 def default_plan() -> Path:
+    """The shipped plan, :data:`DEMO_PLAN` in the installed config directory."""
     return installed_config_dir() / DEMO_PLAN
 
 
