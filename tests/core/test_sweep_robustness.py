@@ -227,3 +227,17 @@ def test_bad_safeguard_config_names_the_field(field, value, message):
 
 def test_trust_region_defaults_to_twice_the_approach_margin():
     assert SweepConfig(approach_margin=0.05).trust_region == pytest.approx(0.1)
+
+
+def test_a_sweep_that_starts_past_the_onset_steps_back_to_it():
+    """30 % at x = 1/2 (the station), b = -3: the onset (~-330) lies short of the default
+    a_start (-400). Past the onset the flutter mode's partner decays fast and the pencil's
+    second mode is the kicked ~89 rad/tau mode, so the unstable probes of the step back fit
+    (32-33, 88-90) and the first ones near the onset (~28-31, ~31): the critical mode
+    continues, and the point is found (seed-1217 campaign: four such points were lost)."""
+    location, level, b = 0.5, 0.3, -3.0
+    a_true = predicted(location, level, b)
+    assert a_true > SweepConfig().a_start  # the sweep starts past the onset
+    _, (point,), messages, _ = run(location, level, b)
+    assert any("already unstable" in m for m in messages)
+    assert_brackets_the_first_crossing(point, a_true)

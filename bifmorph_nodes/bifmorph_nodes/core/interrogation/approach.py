@@ -66,13 +66,11 @@ class ApproachMixin:
         if self.phase != "approaching" or not self._probes:
             return None
         reference = self._probes[-1]
-        reason = pair_discontinuity(reference.pair, probe.pair,
-                                    frequency_tolerance=c.mode_tolerance)
+        reason = self._discontinuity(reference, probe)
         if reason is None:
             return None
         suspect = self._suspect
-        if suspect is None or pair_discontinuity(
-                suspect.pair, probe.pair, frequency_tolerance=c.mode_tolerance) is not None:
+        if suspect is None or self._discontinuity(suspect, probe) is not None:
             return reason
         self._probes.remove(reference)
         if self._lower is reference:
@@ -83,6 +81,26 @@ class ApproachMixin:
             f"b={self._b:g}: two fits at a={probe.a:.6g} agree; the point at "
             f"a={reference.a:.6g} was the outlier and is dropped"))
         return None
+
+    def _discontinuity(self, reference: Probe, probe: Probe) -> str | None:
+        """Why ``probe`` does not continue ``reference`` along the approach; None if it does.
+
+        Two decaying probes must fit the same pair (:func:`.safeguards.pair_discontinuity`).
+        Once either grows, only its critical mode must be one of the other's pair
+        (:func:`.safeguards.mode_mismatch`): past the onset the flutter mode's
+        partner decays fast (-0.8 to -1.5 per time unit one step past it, module
+        :mod:`.safeguards`), and the pencil's second most energetic mode is then
+        the kicked ~89 rad/tau mode (decaying at ~-0.33), a real mode, not a
+        stray fit. Measured (m = 80, h = 0.0005, 25 % over 4 sections at x = 0.49,
+        b = -3, onset -273.6): stepping back from a = -400 every unstable probe
+        fitted (32-33, 88-90); the probe at -300 fitted (28, 31.7) and was
+        rejected three times against them, losing the point.
+        """
+        tolerance = self.config.mode_tolerance
+        if reference.growth_rate < 0 and probe.growth_rate < 0:
+            return pair_discontinuity(reference.pair, probe.pair, frequency_tolerance=tolerance)
+        return (mode_mismatch(reference.pair, probe.frequency, tolerance=tolerance)
+                or mode_mismatch(probe.pair, reference.frequency, tolerance=tolerance))
 
     def _reject(self, probe: Probe, reason: str, events: list[Event]) -> None:
         """Measure again at the same ``a``; after repeated failure ramp, or give up."""
