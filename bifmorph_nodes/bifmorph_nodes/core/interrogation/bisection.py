@@ -200,10 +200,13 @@ class BisectionMixin:
             self._enter("confirming", f"waiting for the jump at a={a_confirm:.6g}", events)
             events.append(self._command(a_confirm, kick_scale=c.confirm_kick_scale))
             self._confirm_start = self._time
-            # the jump is measured against the small responses of the bracketing probes
+            # the jump is measured against the kicked responses of the bracketing probes,
+            # not their peaks: an unstable end grows over its window (x2.3 over a noisy
+            # 18-unit dwell at h = 0.001), and JUMP_RATIO x that peak (0.07) lay above the
+            # limit cycle (0.064): no jump was seen and the point went out unconfirmed
             self._detector = JumpDetector(self._block_samples(hi.frequency),
                                           min_amplitude=c.jump_amplitude,
-                                          reference=max(lo.peak, hi.peak))
+                                          reference=max(lo.kicked, hi.kicked))
             self._jump_time = None
         else:
             self._enter("confirming", f"measuring the growth rate at a={a_confirm:.6g}", events)

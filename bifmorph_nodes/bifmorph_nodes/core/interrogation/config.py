@@ -120,6 +120,15 @@ NOISY_KICK_SCALE = 3.0
 NOISY_DWELL = 9.0
 
 
+#: The control period at which NOISY_DWELL was measured. The fed-back noise's
+#: growth-rate error grows like sqrt(h / T) (:mod:`..analysis.fed_back_noise`: each
+#: sample adds an independent force kick ``a n h``), so at a longer period the
+#: noisy dwell is longer in proportion: the same samples, the same error. Measured
+#: at h = 0.001 with 9-time-unit dwells (seed-2026 campaign): growth-rate errors
+#: ~0.015 against ~0.01 at h = 0.0005, and 84 % of the points within 0.1 %.
+NOISY_DWELL_PERIOD = 0.0005
+
+
 #: The long dwells only where they can reach the tolerance: noise up to this
 #: fraction of the (scaled) kicked response. Above it (1 % of the cycle amplitude:
 #: 0.2) even 9-time-unit windows leave growth-rate errors of ~0.09 (measured, m =

@@ -11,6 +11,7 @@ from ..analysis.onset import BOOTSTRAP_REPLICATES, ModeEstimate, estimate_modes
 from .config import (
     GROWTH_RATE_ERROR_FLOOR,
     NOISY_DWELL,
+    NOISY_DWELL_PERIOD,
     NOISY_KICK_PEAK,
     NOISY_KICK_SCALE,
     NOISY_LONG_DWELL_RATIO,
@@ -33,6 +34,7 @@ class Probe:
     peak: float
     residue: float = 0.0  # peak |w| over the window's last RESIDUE_FRACTION
     mean_square: float = 0.0  # of the response w over the window, sensor noise removed
+    kicked: float = 0.0  # amplitude of w over the window's first RESIDUE_FRACTION, noise removed
 
     def effective_gain(self, beta: float, gamma: float) -> float:
         """The linear gain the cubic and quintic terms make of ``a`` at this response.
@@ -77,7 +79,8 @@ class ProbingMixin:
     Under sensor noise (a record's white noise above :data:`.config.NOISY_RATIO`
     of its peak) the sweep turns noisy for the rest of the run: larger kicks
     (:data:`.config.NOISY_KICK_PEAK`), longer bisection dwells
-    (:data:`.config.NOISY_DWELL`, up to :data:`.config.NOISY_LONG_DWELL_RATIO`),
+    (:data:`.config.NOISY_DWELL`, in proportion to the period above
+    :data:`.config.NOISY_DWELL_PERIOD`, up to :data:`.config.NOISY_LONG_DWELL_RATIO`),
     a growth-rate error that includes the noise
     the loop feeds back (:mod:`..analysis.fed_back_noise`) and a bracket of
     :data:`.config.NOISY_TOLERANCE_SCALE` tolerances.
@@ -100,9 +103,14 @@ class ProbingMixin:
             self._begin_after_rest(a, events)
             return
         if self._long_dwell and self.phase != "approaching":
-            duration = max(duration, NOISY_DWELL)
+            duration = max(duration, self._noisy_dwell())
         events.append(self._command(a, kick_scale=self._kick_scale))
         self._dwell = Dwell(a, duration, start=self._time, kick_scale=self._kick_scale)
+
+    def _noisy_dwell(self) -> float:
+        """A bisection dwell in the noisy regime: NOISY_DWELL, longer in proportion to h."""
+        period = self._period or NOISY_DWELL_PERIOD
+        return NOISY_DWELL * max(1.0, period / NOISY_DWELL_PERIOD)
 
     def _record(self, t: float, w: float, slope: float) -> Dwell | None:
         """Store a sample of the running dwell; returns the dwell once complete.
@@ -167,7 +175,7 @@ class ProbingMixin:
             error = math.hypot(error, fed_back_noise_growth_error(
                 (dwell.a, self._b), noise, self._period, t[-1] - t[0], impulse))
         return Probe(dwell.a, rate, error, critical.frequency, modes, peak,
-                     residue, mean_square)
+                     residue, mean_square, kicked)
 
     def _bracket_tolerance(self) -> float:
         """Relative width at which a bracket is closed (wider in the noisy regime)."""
