@@ -2,7 +2,7 @@
 #   bifmorph campaign run bifmorph_nodes/config/campaign_acceptance.yaml --output out/campaign
 # (resumable: run it again to continue; `bifmorph campaign summary out/campaign` redoes
 # the summary). Every key is shown with its default; see bifmorph_nodes/campaign/spec.py.
-seed: 1217
+seed: 4242                       # earlier campaigns: 1217 (README, before the noise fix), 2026 (partial)
 # every b is drawn from this grid (the identifier caches its healthy quantities per b)
 b_grid: {low: -4.0, high: 4.0, step: 0.5}
 # simulated time allowed per scenario (time units)
