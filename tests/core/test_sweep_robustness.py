@@ -241,3 +241,23 @@ def test_a_sweep_that_starts_past_the_onset_steps_back_to_it():
     _, (point,), messages, _ = run(location, level, b)
     assert any("already unstable" in m for m in messages)
     assert_brackets_the_first_crossing(point, a_true)
+
+
+def test_an_unstable_end_refuted_by_no_jump_is_ramped_past(monkeypatch):
+    """The prediction 3 % short and its first bisection probe (dwell 5) showing a growing
+    mode at the flutter frequency (as a noisy long dwell far short of the onset can read):
+    the bracket closes 3 % short, the confirmation 1 % past it sees no jump, and the sweep
+    ramps from the last stable a to the real onset instead of publishing that bracket."""
+    a_true = predicted(*DAMAGE, B)
+
+    def short(a_values, pairs, **kwargs):
+        return MarginPrediction(0.97 * a_true, "zimmerman", (), 2)
+
+    def corrupt(dwell, a, t):
+        return mode(31.0, INJECTED_GROWTH, t) if dwell == 5 else 0.0
+
+    monkeypatch.setattr(approach, "flutter_margin_prediction", short)
+    _, (point,), messages, _ = run(corrupt=corrupt)
+    assert_brackets_the_first_crossing(point, a_true)
+    assert point.confirmed and point.subcritical
+    assert any("was refuted: no jump" in m for m in messages)

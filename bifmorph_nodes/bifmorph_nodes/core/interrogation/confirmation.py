@@ -39,9 +39,30 @@ class ConfirmationMixin:
         elif self._time - self._confirm_start >= c.confirm_duration:
             events.append(Progress(f"b={self._b:g}: no jump within {c.confirm_duration:g} "
                                    f"time units past the bracket"))
+            if self._fallback is None:
+                self._refute_unstable_end(events)
+                return
             self._finish_point(self._point(
                 amplitude=detector.amplitude, subcritical=False, confirmed=False,
                 frequency=self._upper.frequency), events)
+
+    def _refute_unstable_end(self, events: list[Event]) -> None:
+        """No jump past the bracket: its unstable end read the wrong sign; ramp from the stable one.
+
+        Under sensor noise a long dwell well short of the onset decays into the
+        fed-back noise, whose random walk the fit can read as growth with an error
+        valid only near the onset (measured, h = 0.001, 21 % over 4 sections at
+        x = 0.63, b = 0: +0.077 +- 0.025 at 2.6 % short of the onset, where the
+        growth rate is ~-0.2). The bracket closed on that end, and the point was
+        published 2.7 % off, unconfirmed. The refuted end leaves the probes (the
+        regression line must not lean on it) and the sweep ramps from the last
+        stable ``a`` (:meth:`.approach.ApproachMixin._start_fallback`).
+        """
+        refuted = self._upper
+        self._probes.remove(refuted)
+        self._upper, self._kept_side, self._detector = None, 0, None
+        self._start_fallback(f"the bracket's unstable end a={refuted.a:.6g} was refuted: no "
+                             f"jump at a={self._a:.6g} past it", events)
 
     def _confirm_growth(self, probe: Probe, events: list[Event]) -> None:
         confirmed = probe.growth_rate > 0
