@@ -38,7 +38,9 @@ def predicted_a() -> float:
 def locate(panel, noise, **config):
     sim = SampledLoopSimulation(panel, FeedbackLaw(), H, sensor_noise=noise, seed=1, hold="zoh")
     scheduler = SweepScheduler(SweepConfig(b_values=(0.0,), **config))
-    events = run_sweep(scheduler, sim, max_time=200.0)
+    # 1 % noise: a bracket refuted by its confirmation (no jump) is ramped past once,
+    # which takes the default design ~225 time units before it flags its point
+    events = run_sweep(scheduler, sim, max_time=400.0)
     assert scheduler.phase == "done"
     (point,) = [e.point for e in events if isinstance(e, BoundaryFound)]
     return point
