@@ -109,17 +109,22 @@ def launch_file(monkeypatch):
 
 
 @pytest.mark.parametrize("recorder", ["true", "false"])
-def test_launch_file_gives_every_node_the_scenario_file(launch_file, recorder):
-    nodes = launch_file._nodes({"scenario": "mid10", "recorder": recorder})
+@pytest.mark.parametrize("scheduler", ["true", "false"])
+def test_launch_file_gives_every_node_the_scenario_file(launch_file, recorder, scheduler):
+    nodes = launch_file._nodes({"scenario": "mid10", "recorder": recorder,
+                                "scheduler": scheduler})
     assert [n.kwargs["name"] for n in nodes] == list(launch_file.NODE_SET)
     config = installed_config_dir()
     files = [str(config / "bifmorph.yaml"), str(config / "scenario_mid10.yaml")]
-    for node in nodes:
-        extra = node.kwargs["parameters"][len(files):]
-        assert node.kwargs["parameters"][:len(files)] == files
+    extras = {
         # the plant's sample 0 waits for the recorder when the launch starts one
-        waits = [{"wait_for_recorders": ["recorder" if recorder == "true" else ""]}]
-        assert extra == (waits if node.kwargs["name"] == "plant" else [])
+        "plant": [{"wait_for_recorders": ["recorder" if recorder == "true" else ""]}],
+        # the controller answers within the scheduler's lease when the launch starts one
+        "controller": [{"wait_for_lease": scheduler == "true"}],
+    }
+    for node in nodes:
+        assert node.kwargs["parameters"][:len(files)] == files
+        assert node.kwargs["parameters"][len(files):] == extras.get(node.kwargs["name"], [])
 
 
 def test_launch_file_stops_on_an_unknown_scenario(launch_file):
@@ -161,3 +166,18 @@ def test_the_plant_waits_only_for_a_recorder_that_records_the_loop(exclude, wait
     plant = next(spec for spec in default_node_set(overrides=overrides)
                  if spec.executable == "plant")
     assert ("wait_for_recorders" in plant.params) == waits
+
+
+@pytest.mark.parametrize("without, overrides, waits", [
+    ((), {}, True),
+    (("scheduler",), {}, False),
+    ((), {"plant.mode": "real_time"}, False),
+    ((), {"controller.wait_for_lease": False}, False),
+])
+def test_a_lockstep_controller_waits_for_the_schedulers_lease(without, overrides, waits):
+    """Without a lease the controller answers every sample from the first and can run
+    ahead of the scheduler's first gains (they then take effect late); without a
+    scheduler, or in real time, no lease ever comes."""
+    controller = next(spec for spec in default_node_set(without=without, overrides=overrides)
+                      if spec.executable == "controller")
+    assert controller.params.get("wait_for_lease", False) == waits

@@ -30,9 +30,13 @@ def _nodes(context):
     # the plant's sample 0 waits for the recorder (the bag holds the whole run)
     recording = IfCondition(LaunchConfiguration('recorder')).evaluate(context)
     plant = [{'wait_for_recorders': ['recorder'] if recording else ['']}]
+    # lockstep (the yaml's plant mode): the controller answers nothing before the
+    # scheduler's first lease, so that every gains change takes effect at its step
+    scheduling = IfCondition(LaunchConfiguration('scheduler')).evaluate(context)
+    extra = {'plant': plant, 'controller': [{'wait_for_lease': scheduling}]}
     return [
         Node(package='bifmorph_nodes', executable=name, name=name,
-             parameters=files + (plant if name == 'plant' else []),
+             parameters=files + extra.get(name, []),
              output='screen', condition=IfCondition(LaunchConfiguration(name)))
         for name in NODE_SET
     ]

@@ -8,6 +8,7 @@ per time unit.
 """
 import functools
 
+import numpy as np
 import pytest
 
 from bifmorph_nodes.core.analysis.boundary import hopf_point
@@ -81,3 +82,26 @@ def test_a_noisy_point_on_the_campaign_panel_at_h_0_001_is_confirmed_by_its_jump
     assert abs(point.a / predicted - 1) <= AGREEMENT, (point, predicted)
     assert point.a_lower <= predicted <= point.a_upper, (point, predicted)
     assert point.confirmed and point.subcritical, point
+
+
+def test_a_window_without_any_kicked_response_takes_the_hardest_kick():
+    """A window whose start is exactly at rest (the kick reached the panel late, as when
+    the controller ran ahead of the gains before the lease) tells nothing of the kick's
+    size: the sweep goes on with the noisy regime's hardest kick (NOISY_KICK_SCALE)
+    instead of dividing by the zero response."""
+    from bifmorph_nodes.core.interrogation import GainsCommand
+    from bifmorph_nodes.core.interrogation.config import NOISY_KICK_SCALE
+
+    period = 0.001
+    scheduler = SweepScheduler(sampled_sweep_config(period, b_values=(0.0,)))
+    first = [e for e in scheduler.start() if isinstance(e, GainsCommand)][-1]
+    kicks = []
+    for step in range(1, round(30.0 / period)):
+        t = step * period
+        late = max(t - 0.8, 0.0)  # at rest until the late kick, then a decaying ring
+        w = 1e-3 * np.exp(-0.1 * late) * np.sin(30.0 * late)
+        events = scheduler.on_sample(step, t, w, 30.0e-3 * np.cos(30.0 * late) * (late > 0))
+        kicks += [e.kick_force for e in events if isinstance(e, GainsCommand) and e.kick_force]
+        if kicks:
+            break
+    assert kicks and kicks[0] == pytest.approx(NOISY_KICK_SCALE * first.kick_force)

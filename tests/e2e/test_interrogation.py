@@ -1,8 +1,10 @@
 """End to end: the whole node set as separate processes, talking over DDS.
 
-Four interrogations run once per test session, one after the other, each on
-its own ROS domain (run concurrently, several loops and their schedulers and
-detectors overcommit the two cores here). Three are small planned
+Four interrogations run once per test session, each on its own ROS domain, in
+two lanes side by side (:data:`LANES`): one lockstep loop keeps about one core
+busy, its plant and controller waiting on each other, so two loops use the two
+cores here; a stall of either is no fault with the plant's
+:data:`COMMAND_TIMEOUT`, and lockstep gives the same points at any speed. Three are small planned
 interrogations (issue 15): the paper's flutter points at x = 1/2 and a few
 divergence (pitchfork) points at stations 1/4 and 1/2, so the single-station
 assertions stay and the detector's damage map of the whole panel is checked too:
@@ -29,6 +31,7 @@ for the map's assertions.
 from __future__ import annotations
 
 import math
+import threading
 
 import pytest
 
@@ -115,6 +118,9 @@ def entries(name: str) -> list[tuple[float, int, float]]:
             + [(x, BoundaryPoint.KIND_PITCHFORK, b) for x, b in PITCHFORKS[name]])
 
 
+#: Runs of each lane, one after the other; the lanes run side by side, balanced by
+#: cost (a flutter point ~55 s here, a pitchfork ~25 s: healthy ~300 s, the others ~340 s).
+LANES = (("healthy",), ("mid10", "quarter10", "multiple"))
 #: The four runs happen in the first test's setup (measured here, two loaded cores:
 #: 6 min for healthy alone).
 pytestmark = [pytest.mark.timeout(1800), pytest.mark.slow]
@@ -122,7 +128,8 @@ pytestmark = [pytest.mark.timeout(1800), pytest.mark.slow]
 
 @pytest.fixture(scope="session")
 def interrogations(tmp_path_factory, ros_domain_pool):
-    """Run the four scenarios in turn; returns {name: (SessionResult, run_dir)}."""
+    """Run the four scenarios, the :data:`LANES` side by side; returns
+    {name: (SessionResult, run_dir)}."""
     results = {}
     errors = []
 
@@ -142,9 +149,20 @@ def interrogations(tmp_path_factory, ros_domain_pool):
         except Exception as error:  # reported by the tests
             errors.append(f"{name}: {error!r}")
 
-    for (name, (scenario, b_values)), domain_id in zip(RUNS.items(), ros_domain_pool(len(RUNS)),
-                                                         strict=True):
-        run(name, scenario, b_values, domain_id, tmp_path_factory.mktemp(name))
+    domains = dict(zip(RUNS, ros_domain_pool(len(RUNS)), strict=True))
+    directories = {name: tmp_path_factory.mktemp(name) for name in RUNS}
+
+    def lane(names):
+        for name in names:
+            run(name, *RUNS[name], domains[name], directories[name])
+
+    threads = [threading.Thread(target=lane, args=(names,), name=f"lane-{i}")
+               for i, names in enumerate(LANES)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert sorted(n for names in LANES for n in names) == sorted(RUNS)
     assert not errors, errors
     return results
 

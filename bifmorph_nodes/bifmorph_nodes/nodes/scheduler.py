@@ -418,7 +418,8 @@ class SchedulerNode(Node):
         try:
             events = self._plan.on_sample(msg.step, msg.sim_time, msg.displacement,
                                           msg.slope, msg.station_position)
-        except BifmorphError as error:  # one bad analysis window must not kill the node
+        except (BifmorphError, ArithmeticError, ValueError) as error:
+            # one bad analysis window must not kill the node
             self.get_logger().error(f"sweep analysis failed at step {msg.step}: {error}; "
                                     f"stopping the sweep (feedback cut)")
             events = self._plan.stop()

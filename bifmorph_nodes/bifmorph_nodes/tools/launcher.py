@@ -186,6 +186,10 @@ def default_node_set(*, scenario: str = HEALTHY, without=(), overrides: dict | N
     if "recorder" in names and _records_the_loop(per_node.get("recorder", {})):
         # the bag holds the run from sample 0
         per_node["plant"] = {"wait_for_recorders": ["recorder"], **per_node.get("plant", {})}
+    if "scheduler" in names and per_node.get("plant", {}).get("mode", "lockstep") == "lockstep":
+        # without a lease the controller answers every sample and can run ahead of the
+        # scheduler's first gains, which then take effect late (a kick missed its window)
+        per_node["controller"] = {"wait_for_lease": True, **per_node.get("controller", {})}
     return [NodeSpec(name, list(files), per_node.get(name, {})) for name in names]
 
 

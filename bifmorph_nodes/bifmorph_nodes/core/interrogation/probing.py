@@ -154,7 +154,9 @@ class ProbingMixin:
         if self._noise is None and noise[0] > NOISY_RATIO * kicked:
             self._noise = tuple(float(v) for v in noise)
             # the kicks from now on: this response brought to the noisy regime's target
-            target = NOISY_KICK_PEAK * c.jump_amplitude * dwell.kick_scale / kicked
+            # (no response above the noise at all: the hardest kick allowed)
+            target = (NOISY_KICK_PEAK * c.jump_amplitude * dwell.kick_scale / kicked
+                      if kicked > 0 else math.inf)
             self._kick_scale = min(max(target, 1.0), NOISY_KICK_SCALE)
             response = kicked * self._kick_scale / dwell.kick_scale
             self._long_dwell = noise[0] <= NOISY_LONG_DWELL_RATIO * response
