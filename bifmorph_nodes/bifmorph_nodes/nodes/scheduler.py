@@ -56,19 +56,19 @@ from ..core.interrogation import (
     PhaseChange,
     Progress,
     SweepConfig,
-    sampled_sweep_config,
 )
-from ..core.interrogation.pitchfork import KIND_PITCHFORK
 from ..core.interrogation.plan import (
-    EXPECTED_MAX_PROBES,
     KIND_HOPF,
     MOVING,
+    PITCHFORK_A_START,
+    PITCHFORK_A_STEP,
+    PITCHFORK_KICK_FORCE,
     PlanRunner,
     StationBoundaryFound,
     StationGains,
-    expected_approach,
     plan_legs,
 )
+from ..core.interrogation.plan import leg_config as plan_leg_config
 from ..core.loop import controller as core_controller
 from ..core.loop.controller import SAMPLE_STATION
 from ..core.loop.feedback import FeedbackLaw
@@ -90,19 +90,6 @@ DEFAULT_PERIOD = 0.0005
 DEFAULT_GAINS_LEAD = core_controller.DEFAULT_GAINS_LEAD
 
 _DEFAULT = SweepConfig()
-#: Pitchfork entries start here and step up: below the divergence of both measured
-#: stations (b = 0: +30.42 at x = 1/2, +57.45 at x = 1/4, NOTES.md).
-PITCHFORK_A_START = 20.0
-PITCHFORK_A_STEP = 4.0
-#: Near a divergence the static mode is soft: the flutter sweep's kick (1) pushes
-#: |w| at x = 1/4 to 0.012 at 0.1 % past a*, where the stretching already bends the
-#: response (fitted growth rate -0.034 for the exact +0.065); a kick of 0.1 stays
-#: linear (+0.064) at 0.1 % past a*, but just past a* (supercritical: the new equilibria
-#: are |w| = 0.0097 sqrt(a - a*)) its response of |w| ~ 3e-3 settles onto one and reads
-#: stable: with 10 % loss at x = 1/4 and a tolerance of 2.5e-4 the bracket missed a* by
-#: 0.04 %. A kick of 0.02 (|w| ~ 1.5e-3, over 20 times the 0.1 % sensor noise) kept every
-#: bracket on a* (healthy and damaged, tolerances 1e-3 and 2.5e-4; within 2.2e-5).
-PITCHFORK_KICK_FORCE = 0.02
 #: Parameters that map one-to-one onto SweepConfig fields (same names).
 SWEEP_FIELDS = (
     ("b_values", [-4.0, -2.0, 0.0, 2.0, 4.0], "b gains to visit, strictly increasing at "
@@ -171,12 +158,6 @@ _PHASE_CODES = {**{name: getattr(SchedulerStatus, f"PHASE_{name.upper()}") for n
                 MOVING: SchedulerStatus.PHASE_RECOVERING}
 
 
-def sweep_config(values: dict, period: float = DEFAULT_PERIOD, **changes) -> SweepConfig:
-    """The sweep's configuration for the plant's control period ``period``."""
-    fields = {name: values[name] for name, _, _ in SWEEP_FIELDS}
-    return sampled_sweep_config(period, values["kick_duration"], **{**fields, **changes})
-
-
 def configured_legs(b_values, stations, kinds, tolerances=(), expected_a=()) -> tuple:
     """The plan's legs; ``stations`` ``[0.0]`` (or empty): every ``b`` wherever the plant is."""
     stations = list(stations)
@@ -185,21 +166,13 @@ def configured_legs(b_values, stations, kinds, tolerances=(), expected_a=()) -> 
 
 
 def leg_config(values: dict, leg, period: float = DEFAULT_PERIOD, **changes) -> SweepConfig:
-    """The sweep's configuration for one leg of the plan (its kind's start, step and kick;
-    a pitchfork is swept with linear feedback, its supercritical design)."""
-    if leg.kind == KIND_PITCHFORK:
-        changes = {**changes, "a_start": values["pitchfork_a_start"],
-                   "a_step": values["pitchfork_a_step"],
-                   "ramp_step": math.copysign(values["ramp_step"], values["pitchfork_a_step"]),
-                   "kick_force": values["pitchfork_kick_force"], "beta": 0.0, "gamma": 0.0}
-    if leg.expected_a is not None:
-        a_start, a_step = expected_approach(leg.expected_a)
-        changes = {**changes, "a_start": a_start, "a_step": a_step,
-                   "ramp_step": math.copysign(values["ramp_step"], a_step),
-                   "max_probes": max(values["max_probes"], EXPECTED_MAX_PROBES)}
-    if leg.tolerance is not None:
-        changes = {**changes, "tolerance": leg.tolerance}
-    return sweep_config(values, period, **changes, b_values=leg.b_values)
+    """The sweep's configuration for one leg of the plan (:func:`.plan.leg_config`)."""
+    fields = {name: values[name] for name, _, _ in SWEEP_FIELDS}
+    return plan_leg_config(leg, period, kick_duration=values["kick_duration"],
+                           pitchfork_a_start=values["pitchfork_a_start"],
+                           pitchfork_a_step=values["pitchfork_a_step"],
+                           pitchfork_kick_force=values["pitchfork_kick_force"],
+                           **{**fields, **changes})
 
 
 def _config(values: dict) -> dict:

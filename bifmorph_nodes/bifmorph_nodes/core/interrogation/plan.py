@@ -25,6 +25,7 @@ and kind).
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -36,7 +37,7 @@ from ..validation import (
     require_real,
     require_sorted_finite,
 )
-from .config import SweepConfig
+from .config import DEFAULT_KICK_DURATION, SweepConfig, sampled_sweep_config
 from .events import BoundaryFound, Event, GainsCommand, MeasuredBoundaryPoint, PhaseChange
 from .pitchfork import KIND_PITCHFORK, PitchforkSweep
 from .scheduler import SweepScheduler
@@ -56,6 +57,19 @@ EXPECTED_STEP_FRACTION = 0.05
 #: Probes allowed to such an entry: the approach (at most 8 to the healthy a*, 16 to
 #: 1.4 a*) and the bisection of one step (log2(0.05 / 2.5e-4) ~ 8 halvings).
 EXPECTED_MAX_PROBES = 32
+#: Pitchfork entries start here and step up: below the divergence of both measured
+#: stations (b = 0: +30.42 at x = 1/2, +57.45 at x = 1/4, NOTES.md).
+PITCHFORK_A_START = 20.0
+PITCHFORK_A_STEP = 4.0
+#: Near a divergence the static mode is soft: the flutter sweep's kick (1) pushes
+#: |w| at x = 1/4 to 0.012 at 0.1 % past a*, where the stretching already bends the
+#: response (fitted growth rate -0.034 for the exact +0.065); a kick of 0.1 stays
+#: linear (+0.064) at 0.1 % past a*, but just past a* (supercritical: the new equilibria
+#: are |w| = 0.0097 sqrt(a - a*)) its response of |w| ~ 3e-3 settles onto one and reads
+#: stable: with 10 % loss at x = 1/4 and a tolerance of 2.5e-4 the bracket missed a* by
+#: 0.04 %. A kick of 0.02 (|w| ~ 1.5e-3, over 20 times the 0.1 % sensor noise) kept every
+#: bracket on a* (healthy and damaged, tolerances 1e-3 and 2.5e-4; within 2.2e-5).
+PITCHFORK_KICK_FORCE = 0.02
 
 
 @dataclass(frozen=True)
@@ -160,6 +174,52 @@ def _per_entry(name: str, values, count: int) -> list[float | None]:
 def expected_approach(expected_a: float) -> tuple[float, float]:
     """``(a_start, a_step)`` of a sweep towards an expected ``a*`` (its sign the direction)."""
     return EXPECTED_START_FRACTION * expected_a, EXPECTED_STEP_FRACTION * expected_a
+
+
+def leg_config(leg: Leg, period: float, *, kick_duration: float = DEFAULT_KICK_DURATION,
+               pitchfork_a_start: float = PITCHFORK_A_START,
+               pitchfork_a_step: float = PITCHFORK_A_STEP,
+               pitchfork_kick_force: float = PITCHFORK_KICK_FORCE, **fields) -> SweepConfig:
+    """The sweep's configuration for one leg of a plan, on a loop of control period ``period``.
+
+    The scheduler node and ``bifmorph campaign`` both build every leg's sweep here.
+
+    Parameters
+    ----------
+    leg : Leg
+    period : float
+        The plant's control period ``h`` (the kick is rounded to whole samples of it).
+    kick_duration : float
+        As :func:`.config.sampled_sweep_config`.
+    pitchfork_a_start, pitchfork_a_step, pitchfork_kick_force : float
+        A pitchfork leg's first ``a``, its step towards the divergence and its kick;
+        it is swept with linear feedback (``beta = gamma = 0``), its supercritical design.
+    **fields
+        Other :class:`.config.SweepConfig` fields (the configured sweep); a leg's
+        kind, expected ``a*`` (:func:`expected_approach`, at least
+        :data:`EXPECTED_MAX_PROBES` probes) and tolerance override them, and its
+        ``b`` values replace theirs.
+
+    Returns
+    -------
+    SweepConfig
+    """
+    defaults = SweepConfig()
+    ramp_step = fields.get("ramp_step", defaults.ramp_step)
+    changes = {}
+    if leg.kind == KIND_PITCHFORK:
+        changes.update(a_start=pitchfork_a_start, a_step=pitchfork_a_step,
+                       ramp_step=math.copysign(ramp_step, pitchfork_a_step),
+                       kick_force=pitchfork_kick_force, beta=0.0, gamma=0.0)
+    if leg.expected_a is not None:
+        a_start, a_step = expected_approach(leg.expected_a)
+        changes.update(a_start=a_start, a_step=a_step, ramp_step=math.copysign(ramp_step, a_step),
+                       max_probes=max(fields.get("max_probes", defaults.max_probes),
+                                      EXPECTED_MAX_PROBES))
+    if leg.tolerance is not None:
+        changes["tolerance"] = leg.tolerance
+    return sampled_sweep_config(period, kick_duration,
+                                **{**fields, **changes, "b_values": leg.b_values})
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,14 @@ controller answers with the force of :class:`.controller.FeedbackController`
 ``[t_k, t_{k+1}]`` with that force held (:class:`.sampled_plant.SampledPlant`,
 the plant node's own stepper). Used by the scheduler tests, by the
 time-to-boundary bench, and to cross-check the ROS nodes sample by sample.
+
+Stations (issue 15), as the plant node: the controller is told at which
+station each sample was read; an answer naming another station (gains
+closed at a station the loop is not at: zero force, ``MOVING``) moves the
+sensor and the actuator there before its force is applied
+(:meth:`SampledLoopSimulation.move_to_station`); the panel's state and the
+step count stay, and the stepper is rebuilt as the plant node rebuilds its
+plant (the sensor noise restarts from its seed).
 """
 from __future__ import annotations
 
@@ -16,8 +24,9 @@ import numpy as np
 
 from ..analysis.stability import HOLDS, SampledLoop, loop_matrices, require_plant
 from ..models.plant import SecondOrderPlant
+from ..models.stations import station_of, station_plant
 from ..validation import ParameterError, require_choice, require_int
-from .controller import FeedbackController
+from .controller import PAPER_STATION, SAMPLE_STATION, FeedbackController, same_station
 from .feedback import FeedbackLaw
 from .sensor_noise import SensorNoise
 
@@ -64,16 +73,44 @@ class SampledLoopSimulation:
             raise ParameterError(f"law must be a FeedbackLaw, got {type(law).__name__}")
         require_choice("hold", hold, HOLDS)
         self.hold = hold
-        if hold == "zoh":
-            self.plant_stepper = _ZeroOrderHoldPlant(plant, period, sensor_noise, seed)
-        else:
-            from .sampled_plant import SampledPlant
-            self.plant_stepper = SampledPlant(plant, period, substeps=substeps,
-                                              sensor_noise=sensor_noise, seed=seed)
+        self._stepper_options = (period, substeps, sensor_noise, seed)
+        self.plant_stepper = self._stepper(plant)
         self.plant = plant
         self.period = self.plant_stepper.period
         self.controller = FeedbackController(law, enabled=enabled)
         self._gains_sequence = 0
+
+    def _stepper(self, plant: SecondOrderPlant):
+        period, substeps, sensor_noise, seed = self._stepper_options
+        if self.hold == "zoh":
+            return _ZeroOrderHoldPlant(plant, period, sensor_noise, seed)
+        from .sampled_plant import SampledPlant
+        return SampledPlant(plant, period, substeps=substeps, sensor_noise=sensor_noise,
+                            seed=seed)
+
+    @property
+    def station(self) -> float:
+        """Position of the active collocated station (a plant without one: the paper's)."""
+        station = station_of(self.plant)
+        return PAPER_STATION if station is None else station
+
+    def move_to_station(self, position: float) -> None:
+        """Sensor and actuator to the station at ``position``; the state and the step stay.
+
+        Raises
+        ------
+        ParameterError
+            If the plant is not a panel with a collocated pair, or ``position`` is
+            not in (0, 1).
+        """
+        if station_of(self.plant) is None:
+            raise ParameterError(f"moving to station x={position:g} needs a panel with a "
+                                 f"collocated sensor/actuator, got {type(self.plant).__name__}")
+        state, step = self.state, self.step_count
+        self.plant = station_plant(self.plant.params, position)
+        self.plant_stepper = self._stepper(self.plant)
+        self.plant_stepper.reset(state)
+        self.plant_stepper.step = step
 
     @property
     def step_count(self) -> int:
@@ -95,11 +132,13 @@ class SampledLoopSimulation:
         self.plant_stepper.reset(state)
 
     def set_gains(self, law: FeedbackLaw, *, enabled: bool = True, kick_force: float = 0.0,
-                  kick_samples: int = 0) -> None:
-        """New gains from the next answered sample on, with an optional kick."""
+                  kick_samples: int = 0, station: float = SAMPLE_STATION) -> None:
+        """New gains from the next answered sample on, with an optional kick, closed at
+        ``station`` (:data:`.controller.SAMPLE_STATION`: wherever the loop is)."""
         self._gains_sequence += 1
         self.controller.set_gains(law, enabled=enabled, sequence=self._gains_sequence,
-                                  kick_force=kick_force, kick_samples=kick_samples)
+                                  kick_force=kick_force, kick_samples=kick_samples,
+                                  station=station)
 
     def read(self) -> tuple[float, float]:
         """The sensor outputs ``(y1, y2)`` at the current sample, noise included."""
@@ -112,9 +151,11 @@ class SampledLoopSimulation:
         scheduler) calls :meth:`read`, looks, then ``advance``; :meth:`run`
         does both.
         """
-        force = self.controller.answer(self.plant_stepper.step, y1, y2).force
-        self.plant_stepper.advance(force)
-        return force
+        command = self.controller.answer(self.plant_stepper.step, y1, y2, station=self.station)
+        if not same_station(command.station, self.station):
+            self.move_to_station(command.station)
+        self.plant_stepper.advance(command.force)
+        return command.force
 
     def run(self, samples: int) -> np.ndarray:
         """Advance ``samples`` periods; returns the (samples, 3) record ``[y1, y2, f]``."""
