@@ -12,14 +12,21 @@ MARKER_OFFSET = 0.02
 
 
 def write_plots(summary: dict, records: list[dict], directory) -> list[Path]:
-    """POD curves (one per group) and the points' relative errors; returns the files."""
+    """POD curves (one per group) and the points' relative errors; returns the files.
+
+    A damage-map summary: found against true damages
+    (:func:`.map_summary.write_map_plots`) and the points' relative errors.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     directory = Path(directory)
     written = []
-    for name, fit in summary["pod"].items():
+    if summary.get("kind") == "map":
+        from .map_summary import write_map_plots
+        written += write_map_plots(summary, directory)
+    for name, fit in summary.get("pod", {}).items():
         if not fit.get("sizes"):
             continue
         fig, ax = plt.subplots(figsize=(6, 4))

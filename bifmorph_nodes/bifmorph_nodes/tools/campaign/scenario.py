@@ -90,11 +90,15 @@ def run_scenario(scenario: Scenario, b_grid: tuple[float, ...], max_time: float)
 
     BLAS runs on one thread, as in a Dask worker (whose nanny sets
     ``OPENBLAS_NUM_THREADS=1``): a threaded eigen solve may round differently,
-    and a serial run must give the parallel run's records.
+    and a serial run must give the parallel run's records. A scenario with a
+    plan runs it (:func:`.map_scenario.interrogate_plan`).
     """
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):
+        if scenario.plan is not None:  # a plan's stations and the damage map (issue 15)
+            from .map_scenario import interrogate_plan
+            return interrogate_plan(scenario, max_time)
         return _interrogate(scenario, b_grid, max_time)
 
 

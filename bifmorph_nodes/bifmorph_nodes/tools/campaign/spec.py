@@ -13,15 +13,26 @@ Locations are drawn anywhere in (0, 1), not on the section grid (the region
 lies inside the panel); a ``station_fraction`` of the damages is centred on
 the sensor/actuator node instead, so that the station case, where the method
 is meant to be sharp, has enough scenarios of its own.
+
+A group may carry a ``plan`` (issue 15): the path of a ``bifmorph plan``
+output file (relative to the spec's directory), or its scheduler entries
+inline (``stations``, ``b_values``, ``kinds``, ``tolerances``,
+``expected_a``). Its scenarios run that plan (:mod:`.map_scenario`) and are
+judged by the damage map; their regions are one section wide and lie
+anywhere unless the group says otherwise (``station_fraction``: centred on
+one of the plan's stations). A spec's groups either all carry a plan or
+none (the two summaries differ).
 """
 from __future__ import annotations
 
 import hashlib
 import json
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
+from ...core.interrogation.plan import plan_legs
 from ...core.models.panel import (
     DEFAULT_SECTIONS,
     DamageRegion,
@@ -60,6 +71,11 @@ RANDOM_DEFAULTS = {
     "level": list(DEFAULT_LEVEL), "noise": list(DEFAULT_NOISE_CHOICES),
     "station_fraction": DEFAULT_STATION_FRACTION,
 }
+#: ... and of a group with a plan (issue 15: 0-2 damages of 5-30 %, one section, anywhere).
+PLAN_DEFAULTS = {**RANDOM_DEFAULTS, "width_sections": [1, 1], "level": [0.05, 0.3],
+                 "station_fraction": 0.0}
+#: Entries of an inline plan (the scheduler parameters ``bifmorph plan`` writes).
+PLAN_KEYS = ("stations", "b_values", "kinds", "tolerances", "expected_a")
 TOP_KEYS = ("seed", "b_grid", "max_time", "groups")
 SCENARIO_KEYS = ("control_period", "b_values", "noise", "noise_seed", "damage")
 DAMAGE_KEYS = ("location", "width_sections", "level")
@@ -90,6 +106,8 @@ class Scenario:
     noise: float
     noise_seed: int
     damage: tuple[Damage, ...]
+    #: The plan's entries (:data:`PLAN_KEYS`; ``b_values`` is the plan's), or None.
+    plan: dict | None = None
 
     def panel(self) -> PanelParameters:
         """The true (damaged) panel."""
@@ -130,21 +148,17 @@ class CampaignSpec:
                 out += [draw_scenario(self.seed, len(out) + i, group, self.b_grid)
                         for i in range(group["random"])]
             else:
-                out += [_explicit_scenario(len(out) + i, item)
+                out += [_explicit_scenario(len(out) + i, item, group.get("plan"))
                         for i, item in enumerate(group["scenarios"])]
         return out
 
 
 def load_spec(source) -> CampaignSpec:
     """A spec from a YAML file path or a dict; errors name the key, the value and the rule."""
+    base = Path.cwd()
     if not isinstance(source, dict):
-        import yaml
-        try:
-            with open(source) as file:
-                source = yaml.safe_load(file)
-        except (OSError, yaml.YAMLError) as error:
-            raise ParameterError(f"campaign spec {str(source)!r} cannot be read: {error}") \
-                from None
+        base = Path(source).parent
+        source = _read_yaml("campaign spec", source)
     if not isinstance(source, dict):
         raise ParameterError(f"a campaign spec must be a mapping, got {source!r}")
     _require_keys("spec", source, TOP_KEYS)
@@ -154,8 +168,11 @@ def load_spec(source) -> CampaignSpec:
     groups = source.get("groups")
     if not isinstance(groups, list) or not groups:
         raise ParameterError(f"groups must be a non-empty list of groups, got {groups!r}")
-    normalized_groups = tuple(_group(f"groups[{g}]", group, grid)
+    normalized_groups = tuple(_group(f"groups[{g}]", group, grid, base)
                               for g, group in enumerate(groups))
+    if len({"plan" in group for group in normalized_groups}) > 1:
+        raise ParameterError("groups must either all carry a plan or none (a plan's "
+                             "campaign is summarized by its damage map)")
     normalized = {"seed": seed, "b_grid": list(grid), "max_time": max_time,
                   "groups": list(normalized_groups)}
     return CampaignSpec(seed, grid, max_time, normalized_groups, normalized)
@@ -171,20 +188,26 @@ def draw_scenario(seed: int, index: int, group: dict, b_grid) -> Scenario:
     """Scenario ``index`` of a random group, drawn from the generator of ``(seed, index)``."""
     rng = np.random.default_rng([seed, index])
     m = BASE_PANEL.sections
+    plan = group.get("plan")
+    # the nodes a station_fraction of the damages is centred on
+    stations = sorted(set(plan["stations"])) if plan else [BASE_PANEL.sensor_location]
     damage = []
     for _ in range(int(rng.integers(group["damage_count"][0], group["damage_count"][1] + 1))):
         width = int(rng.integers(group["width_sections"][0], group["width_sections"][1] + 1))
         level = float(rng.uniform(*group["level"]))
         if rng.random() < group["station_fraction"]:
-            location = BASE_PANEL.sensor_location
+            location = stations[int(rng.integers(len(stations)))]
         else:
             half = width / (2 * m)
             location = float(rng.uniform(half, 1.0 - half))
         damage.append(Damage(location, width, level))
-    b_values = np.sort(rng.choice(np.array(b_grid), size=group["b_count"], replace=False))
+    if plan:
+        b_values = plan["b_values"]
+    else:
+        b_values = np.sort(rng.choice(np.array(b_grid), size=group["b_count"], replace=False))
     noise = float(group["noise"][int(rng.integers(len(group["noise"])))])
     return Scenario(index, group["control_period"], tuple(float(b) for b in b_values), noise,
-                    int(rng.integers(2 ** 31)), tuple(damage))
+                    int(rng.integers(2 ** 31)), tuple(damage), plan)
 
 
 # -- validation -----------------------------------------------------------------------------
@@ -224,20 +247,54 @@ def _period(name: str, value) -> float:
     return require_range(name, value, 0.0, 0.01, low_open=True)
 
 
-def _group(where: str, group, grid) -> dict:
+def _read_yaml(what: str, path) -> dict:
+    import yaml
+    try:
+        with open(path) as file:
+            return yaml.safe_load(file)
+    except (OSError, yaml.YAMLError) as error:
+        raise ParameterError(f"{what} {str(path)!r} cannot be read: {error}") from None
+
+
+def _plan(where: str, plan, base: Path) -> dict:
+    """A plan's entries (:data:`PLAN_KEYS`) from a ``bifmorph plan`` file or inline."""
+    if isinstance(plan, str):
+        path = Path(plan) if Path(plan).is_absolute() else base / plan
+        content = _read_yaml(f"{where}.plan", path)
+        plan = ((content or {}).get("scheduler") or {}).get("ros__parameters") \
+            if isinstance(content, dict) else None
+        if not isinstance(plan, dict):
+            raise ParameterError(f"{where}.plan: {str(path)!r} has no scheduler.ros__parameters "
+                                 "(not a `bifmorph plan` output file)")
+        plan = {k: v for k, v in plan.items() if k in PLAN_KEYS}
+    if not isinstance(plan, dict) or "b_values" not in plan:
+        raise ParameterError(f"{where}.plan must be a `bifmorph plan` file or a mapping with "
+                             f"b_values (and {list(PLAN_KEYS[:1] + PLAN_KEYS[2:])}), got {plan!r}")
+    _require_keys(f"{where}.plan", plan, PLAN_KEYS)
+    out = {key: list(plan.get(key, [])) for key in PLAN_KEYS}
+    try:
+        plan_legs(**out)  # every entry valid, each leg's b increasing
+    except ParameterError as error:
+        raise ParameterError(f"{where}.plan: {error}") from None
+    return out
+
+
+def _group(where: str, group, grid, base: Path) -> dict:
     if not isinstance(group, dict) or ("random" in group) == ("scenarios" in group):
         raise ParameterError(f"{where} must be a mapping with either 'random: N' or "
                              f"'scenarios: [...]', got {group!r}")
+    plan = _plan(where, group["plan"], base) if "plan" in group else None
+    with_plan = {"plan": plan} if plan else {}
     if "scenarios" in group:
-        _require_keys(where, group, ("scenarios",))
+        _require_keys(where, group, ("scenarios", "plan"))
         items = group["scenarios"]
         if not isinstance(items, list) or not items:
             raise ParameterError(f"{where}.scenarios must be a non-empty list, got {items!r}")
-        return {"scenarios": [_scenario_dict(f"{where}.scenarios[{i}]", item, grid)
-                              for i, item in enumerate(items)]}
-    _require_keys(where, group, ("random", *RANDOM_DEFAULTS))
-    g = {**RANDOM_DEFAULTS, **group}
-    out = {"random": require_int(f"{where}.random", g["random"], minimum=1),
+        return {"scenarios": [_scenario_dict(f"{where}.scenarios[{i}]", item, grid, plan)
+                              for i, item in enumerate(items)], **with_plan}
+    _require_keys(where, group, ("random", "plan", *RANDOM_DEFAULTS))
+    g = {**(PLAN_DEFAULTS if plan else RANDOM_DEFAULTS), **group}
+    out = {**with_plan, "random": require_int(f"{where}.random", g["random"], minimum=1),
            "control_period": _period(f"{where}.control_period", g["control_period"]),
            "b_count": require_int(f"{where}.b_count", g["b_count"], minimum=1,
                                   maximum=len(grid)),
@@ -258,15 +315,20 @@ def _group(where: str, group, grid) -> dict:
     return out
 
 
-def _scenario_dict(where: str, item, grid) -> dict:
+def _scenario_dict(where: str, item, grid, plan: dict | None = None) -> dict:
     if not isinstance(item, dict):
         raise ParameterError(f"{where} must be a mapping, got {item!r}")
     _require_keys(where, item, SCENARIO_KEYS)
+    if plan:  # the plan's b values (its own validation)
+        if "b_values" in item:
+            raise ParameterError(f"{where}.b_values: a scenario of a group with a plan runs "
+                                 "the plan's b values; leave it out")
+        item = {**item, "b_values": None}
     b_values = item.get("b_values")
-    if not isinstance(b_values, list) or not b_values:
+    if not plan and (not isinstance(b_values, list) or not b_values):
         raise ParameterError(f"{where}.b_values must be a non-empty list, got {b_values!r}")
-    b_out = []
-    for i, b in enumerate(b_values):
+    b_out = list(plan["b_values"]) if plan else []
+    for i, b in enumerate([] if plan else b_values):
         b = require_real(f"{where}.b_values[{i}]", b)
         if not any(abs(b - v) <= 1e-9 for v in grid) or (b_out and b <= b_out[-1]):
             raise ParameterError(f"{where}.b_values[{i}] must be on the b grid "
@@ -299,7 +361,7 @@ def _scenario_dict(where: str, item, grid) -> dict:
             "damage": regions}
 
 
-def _explicit_scenario(index: int, item: dict) -> Scenario:
+def _explicit_scenario(index: int, item: dict, plan: dict | None = None) -> Scenario:
     return Scenario(index, item["control_period"], tuple(item["b_values"]), item["noise"],
-                    item["noise_seed"], tuple(Damage(**d) for d in item["damage"]))
+                    item["noise_seed"], tuple(Damage(**d) for d in item["damage"]), plan)
 

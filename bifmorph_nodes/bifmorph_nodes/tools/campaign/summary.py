@@ -115,7 +115,14 @@ def pod_statistics(records: list[dict], *, link: str = "logit", scale: str = "li
 
 
 def summarize(records: list[dict], *, link: str = "logit", scale: str = "linear") -> dict:
-    """Every figure of the campaign, overall and per control period; acceptance checks."""
+    """Every figure of the campaign, overall and per control period; acceptance checks.
+
+    A campaign with a plan (records with a ``map``) has the damage map's figures
+    instead (:func:`.map_summary.summarize_map`).
+    """
+    if records and all("map" in r for r in records):
+        from .map_summary import summarize_map
+        return summarize_map(records)
     periods = sorted({r["scenario"]["control_period"] for r in records})
     cpu = [r["cpu_time"] for r in records]
     summary = {
@@ -148,6 +155,10 @@ def summarize(records: list[dict], *, link: str = "logit", scale: str = "linear"
 
 def format_summary(summary: dict) -> str:
     """The summary as a short text table."""
+    if summary.get("kind") == "map":
+        from .map_summary import format_map_summary
+        return format_map_summary(summary)
+
     def pct(r):
         return "-" if r["rate"] is None else \
             f"{r['rate']:.1%} ({r['hits']}/{r['n']}, 95% {r['low']:.1%}-{r['high']:.1%})"

@@ -1,0 +1,29 @@
+# The damage-map acceptance campaign of issue 15, item 7, as ONE command:
+#   bifmorph campaign run bifmorph_nodes/config/campaign_map_acceptance.yaml \
+#       --output out/mapcampaign --workers 1
+# (resumable; `bifmorph campaign summary out/mapcampaign` redoes the summary). Every
+# scenario runs the planner's 5-station plan through the ROS-free loop (the scheduler
+# node's PlanRunner, the plant node's station move) and maps the damage with the
+# detector's DamageMapper. See bifmorph_nodes/tools/campaign/spec.py.
+seed: 1515
+max_time: 3000.0               # simulated time per scenario (the plan takes ~210)
+groups:
+  - random: 120
+    control_period: 0.001
+    damage_count: [0, 2]       # damaged regions, inclusive
+    width_sections: [1, 1]     # one section of 1/m each
+    level: [0.05, 0.3]         # stiffness loss, uniform
+    noise: [0.0, 6.4e-5]       # sensor noise std: none or 0.1 % of the cycle amplitude
+    station_fraction: 0.0      # locations uniform over the panel ("anywhere")
+    # the scheduler entries of
+    #   bifmorph plan --stations 5 --period 0.001 --output plan.yaml
+    # (7 pitchfork points, worst level sd 0.00137, cost 20 of 20); `plan: plan.yaml`
+    # reads such a file instead (relative to this spec)
+    plan:
+      stations: [0.1, 0.1, 0.3, 0.35, 0.4, 0.4, 0.9]
+      b_values: [-10.0, 10.0, 10.0, 10.0, -5.0, 10.0, -10.0]
+      kinds: [pitchfork, pitchfork, pitchfork, pitchfork, pitchfork, pitchfork, pitchfork]
+      tolerances: [0.001, 0.0005, 0.00025, 0.001, 0.00025, 0.00025, 0.00025]
+      expected_a: [363.0856073929038, 170.82382721691542, 12.416699335737935,
+                   10.417065842630604, 44.646665419920815, 10.808306782893302,
+                   180.73298500577062]
