@@ -11,6 +11,9 @@ import math
 import pytest
 import yaml
 
+from bifmorph_nodes.core.analysis.boundary import pitchfork_point
+from bifmorph_nodes.core.analysis.stability import CONTINUOUS
+from bifmorph_nodes.core.models.stations import station_plant
 from bifmorph_nodes.core.validation import ParameterError
 from bifmorph_nodes.tools.campaign.map_summary import (
     damage_outcomes,
@@ -19,6 +22,7 @@ from bifmorph_nodes.tools.campaign.map_summary import (
     summarize_map,
     write_map_plots,
 )
+from bifmorph_nodes.tools.campaign.scenario import run_scenario
 from bifmorph_nodes.tools.campaign.spec import load_spec
 from bifmorph_nodes.tools.campaign.summary import summarize
 
@@ -151,3 +155,24 @@ def test_summary_counts_and_wilson_intervals_of_hand_made_scenarios(tmp_path):
     assert "not located (level >= 10 %) at x = 0.3" in text and "NOT met" in text
     assert [p.name for p in write_map_plots(summary, tmp_path)] == ["map_found_vs_true.png"]
     assert summarize_map(RECORDS[3:4])["map"]["healthy_false_alarm_rate"]["rate"] == 0.0
+
+
+def test_a_plan_scenario_records_every_point_the_map_and_the_truth():
+    # one coarse pitchfork entry at x = 1/4 (a few seconds); 10 % there moves it by -9.1 %
+    spec = load_spec({"max_time": 500.0, "groups": [{"scenarios": [
+        {"control_period": 0.001, "damage": [{"location": 0.25, "width_sections": 1,
+                                              "level": 0.1}]}],
+        "plan": {"stations": [0.25], "b_values": [0.0], "kinds": ["pitchfork"],
+                 "tolerances": [0.008]}}]})
+    (scenario,) = spec.scenarios()
+    record = run_scenario(scenario, spec.b_grid, spec.max_time)
+    (point,) = record["points"]
+    exact = pitchfork_point(station_plant(scenario.panel(), 0.25), 0.0, CONTINUOUS).a
+    assert exact == pytest.approx(57.45 * (1 - 0.091), rel=0.01)
+    assert (point["station"], point["kind"]) == (0.25, "pitchfork")
+    assert point["predicted"] == pytest.approx(exact, rel=1e-9)
+    assert abs(point["a"] - exact) <= 1.5 * 0.008 * exact and point["sigma"] > 0
+    assert record["truth"]["damages"] == [{"location": 0.25, "width": 0.0125, "level": 0.1}]
+    # one point cannot place a damage (a location and a level): the map says so
+    assert record["map"]["damages"] == [] and record["map"]["points_used"] == 1
+    assert record["map_error"] is None and record["sweep"]["phase"] == "done"

@@ -37,7 +37,7 @@ from ...core.loop.simulation import SampledLoopSimulation
 from ...core.models.panel import PanelModel
 from ...core.models.stations import station_plant
 from ...core.validation import BifmorphError
-from .scenario import AGREEMENT_TOLERANCE, FALLBACK_CONFIDENCE, _clean
+from .scenario import detector_point, json_ready, point_record
 from .spec import BASE_PANEL, Scenario
 
 
@@ -62,9 +62,10 @@ def interrogate_plan(scenario: Scenario, max_time: float) -> dict:
     failures = [e.message for e in events
                 if isinstance(e, Progress) and "no boundary point" in e.message]
     loop = SampledLoop(period, hold="integrator")  # the plant node's map, as the detector's
-    detector_points = [_as_detector_point(f) for f in found]
+    detector_points = [_detector_point(f) for f in found]
     sigmas = [o.sigma for o in station_observations(detector_points)]
-    points = [_point_record(f, sigma, _prediction(true_params, f, loop))
+    points = [{"station": f.station, "kind": f.kind, "sigma": sigma,
+               **point_record(f.point, _prediction(true_params, f, loop))}
               for f, sigma in zip(found, sigmas, strict=True)]
     damage_map, map_error = None, None
     if found:
@@ -73,7 +74,7 @@ def interrogate_plan(scenario: Scenario, max_time: float) -> dict:
             damage_map = _map_record(result)
         except BifmorphError as error:
             map_error = f"{type(error).__name__}: {error}"
-    return _clean({
+    return json_ready({
         "index": scenario.index, "scenario": scenario.to_dict(),
         "truth": {"damaged": any(d.level > 0 for d in scenario.damage),
                   "damages": [{"location": d.location, "width": d.width_sections
@@ -85,14 +86,12 @@ def interrogate_plan(scenario: Scenario, max_time: float) -> dict:
         "cpu_time": time.process_time() - started})
 
 
-def _as_detector_point(found: StationBoundaryFound) -> SimpleNamespace:
-    point = found.point
-    confidence = point.confidence_level
-    if not 0 < confidence < 1:  # as the detector node does
-        confidence = FALLBACK_CONFIDENCE
-    return SimpleNamespace(a=point.a, b=point.b, a_lower=point.a_lower, a_upper=point.a_upper,
-                           confidence_level=confidence, amplitude=point.amplitude,
-                           confirmed=point.confirmed, station=found.station, kind=found.kind)
+def _detector_point(found: StationBoundaryFound) -> SimpleNamespace:
+    """The detector's view of a point: :func:`.scenario.detector_point` with its station
+    and kind."""
+    return SimpleNamespace(**vars(detector_point(found.point)),
+                           confirmed=found.point.confirmed, station=found.station,
+                           kind=found.kind)
 
 
 def _prediction(params, found: StationBoundaryFound, loop) -> float | None:
@@ -104,19 +103,6 @@ def _prediction(params, found: StationBoundaryFound, loop) -> float | None:
         return pitchfork_point(plant, found.point.b, loop).a
     except BifmorphError:
         return None
-
-
-def _point_record(found: StationBoundaryFound, sigma: float, predicted: float | None) -> dict:
-    point = found.point
-    record = {"station": found.station, "kind": found.kind, "b": point.b, "a": point.a,
-              "a_lower": point.a_lower, "a_upper": point.a_upper, "sigma": sigma,
-              "confidence_level": point.confidence_level, "confirmed": point.confirmed,
-              "probes": point.probes, "sim_time": point.sim_time, "predicted": predicted}
-    if predicted is not None:
-        error = (point.a - predicted) / abs(predicted)
-        record.update(relative_error=error, covered=point.a_lower <= predicted <= point.a_upper,
-                      agrees=abs(error) <= AGREEMENT_TOLERANCE)
-    return record
 
 
 def _map_record(result) -> dict:

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .spec import BASE_PANEL
-from .summary import point_statistics, rate
+from .summary import point_statistics, rate, spread
 
 #: Width of one section: a one-section damage covers the node nearest its centre.
 SECTION = 1.0 / BASE_PANEL.sections
@@ -126,17 +126,9 @@ def map_statistics(records: list[dict]) -> dict:
         "false_damage_rate": rate(false_found, found_total),
         "healthy_false_alarm_rate": rate(
             sum(bool((r.get("map") or {}).get("damages")) for r in healthy), len(healthy)),
-        "location_error": _spread(errors), "level_error": _spread(level_errors),
+        "location_error": spread(errors), "level_error": spread(level_errors),
         "not_located": misplaced, "outcomes": outcomes,
     }
-
-
-def _spread(values) -> dict:
-    v = np.asarray(values, dtype=float)
-    if not v.size:
-        return {"n": 0}
-    return {"n": int(v.size), "mean": float(v.mean()), "median_abs": float(np.median(abs(v))),
-            "p95_abs": float(np.quantile(abs(v), 0.95)), "max_abs": float(abs(v).max())}
 
 
 def summarize_map(records: list[dict]) -> dict:

@@ -116,16 +116,16 @@ def _interrogate(scenario: Scenario, b_grid: tuple[float, ...], max_time: float)
                 if isinstance(e, Progress) and "no boundary point" in e.message]
     predicted = dict(zip(scenario.b_values, predicted_points(
         model, scenario.b_values, period, {p.b: p.a for p in found}), strict=True))
-    points = [_point_record(p, predicted.get(p.b)) for p in found]
+    points = [point_record(p, predicted.get(p.b)) for p in found]
     estimate, estimate_error = None, None
     if found:
         try:
             result = worker_identifier(period, b_grid).identify(
-                [_as_detector_point(p) for p in found])
+                [detector_point(p) for p in found])
             estimate = _estimate_record(result, scenario)
         except BifmorphError as error:
             estimate_error = f"{type(error).__name__}: {error}"
-    return _clean({
+    return json_ready({
         "index": scenario.index, "scenario": scenario.to_dict(),
         "truth": {"damaged": any(d.level > 0 for d in scenario.damage),
                   "station_level": scenario.station_level,
@@ -137,7 +137,7 @@ def _interrogate(scenario: Scenario, b_grid: tuple[float, ...], max_time: float)
         "cpu_time": time.process_time() - started})
 
 
-def _as_detector_point(point) -> SimpleNamespace:
+def detector_point(point) -> SimpleNamespace:
     confidence = point.confidence_level
     if not 0 < confidence < 1:  # as the detector node does (e.g. NaN from a ramp)
         confidence = FALLBACK_CONFIDENCE
@@ -145,7 +145,7 @@ def _as_detector_point(point) -> SimpleNamespace:
                            confidence_level=confidence, amplitude=point.amplitude)
 
 
-def _point_record(point, predicted: float | None) -> dict:
+def point_record(point, predicted: float | None) -> dict:
     record = {"b": point.b, "a": point.a, "a_lower": point.a_lower, "a_upper": point.a_upper,
               "confidence_level": point.confidence_level, "frequency": point.frequency,
               "amplitude": point.amplitude, "confirmed": point.confirmed,
@@ -175,12 +175,12 @@ def _estimate_record(result, scenario: Scenario) -> dict:
     return record
 
 
-def _clean(value):
+def json_ready(value):
     """NaN and inf as None (JSON has neither); tuples as lists."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {k: json_ready(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
+        return [json_ready(v) for v in value]
     return value

@@ -81,13 +81,14 @@ def estimate_statistics(records: list[dict]) -> dict:
                                               len(off_station)),
            "station_level_within": rate(
                sum(abs(e) <= STATION_LEVEL_TOLERANCE for e in station_errors), len(station)),
-           "station_level_error": _spread(station_errors),
-           "location_error": _spread([e["location_error"] for e in found]),
-           "level_error": _spread([e["level_error"] for e in found])}
+           "station_level_error": spread(station_errors),
+           "location_error": spread([e["location_error"] for e in found]),
+           "level_error": spread([e["level_error"] for e in found])}
     return out
 
 
-def _spread(values) -> dict:
+def spread(values) -> dict:
+    """Count, mean, median, 95th percentile and largest of ``|values|`` (``{"n": 0}``: none)."""
     v = np.asarray(values, dtype=float)
     if not v.size:
         return {"n": 0}
