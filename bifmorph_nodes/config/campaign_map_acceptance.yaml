@@ -13,8 +13,9 @@ groups:
     damage_count: [0, 2]       # damaged regions, inclusive
     width_sections: [1, 1]     # one section of 1/m each
     level: [0.05, 0.3]         # stiffness loss, uniform
-    # no sensor noise: with 0.1 % of the cycle amplitude (6.4e-5) the pitchfork sweeps at
-    # x = 0.1 gave points 5-35 % off or none (README, Campaigns: the damage map)
+    # no sensor noise: with 0.1 % of the cycle amplitude (6.4e-5) the pitchfork sweeps of
+    # every station gave points off by up to 35 % (or none) in 2 of 2 noisy scenarios
+    # (README, Campaigns: the damage map)
     noise: [0.0]
     station_fraction: 0.0      # locations uniform over the panel ("anywhere")
     # the scheduler entries of
