@@ -81,13 +81,14 @@ def estimate_statistics(records: list[dict]) -> dict:
                                               len(off_station)),
            "station_level_within": rate(
                sum(abs(e) <= STATION_LEVEL_TOLERANCE for e in station_errors), len(station)),
-           "station_level_error": _spread(station_errors),
-           "location_error": _spread([e["location_error"] for e in found]),
-           "level_error": _spread([e["level_error"] for e in found])}
+           "station_level_error": spread(station_errors),
+           "location_error": spread([e["location_error"] for e in found]),
+           "level_error": spread([e["level_error"] for e in found])}
     return out
 
 
-def _spread(values) -> dict:
+def spread(values) -> dict:
+    """Count, mean, median, 95th percentile and largest of ``|values|`` (``{"n": 0}``: none)."""
     v = np.asarray(values, dtype=float)
     if not v.size:
         return {"n": 0}
@@ -115,7 +116,14 @@ def pod_statistics(records: list[dict], *, link: str = "logit", scale: str = "li
 
 
 def summarize(records: list[dict], *, link: str = "logit", scale: str = "linear") -> dict:
-    """Every figure of the campaign, overall and per control period; acceptance checks."""
+    """Every figure of the campaign, overall and per control period; acceptance checks.
+
+    A campaign with a plan (records with a ``map``) has the damage map's figures
+    instead (:func:`.map_summary.summarize_map`).
+    """
+    if records and all("map" in r for r in records):
+        from .map_summary import summarize_map
+        return summarize_map(records)
     periods = sorted({r["scenario"]["control_period"] for r in records})
     cpu = [r["cpu_time"] for r in records]
     summary = {
@@ -148,6 +156,10 @@ def summarize(records: list[dict], *, link: str = "logit", scale: str = "linear"
 
 def format_summary(summary: dict) -> str:
     """The summary as a short text table."""
+    if summary.get("kind") == "map":
+        from .map_summary import format_map_summary
+        return format_map_summary(summary)
+
     def pct(r):
         return "-" if r["rate"] is None else \
             f"{r['rate']:.1%} ({r['hits']}/{r['n']}, 95% {r['low']:.1%}-{r['high']:.1%})"
