@@ -1,6 +1,6 @@
 """Sensor noise up to 1 % of the limit-cycle amplitude, and a tighter actuator saturation.
 
-ROS-free (the nodes run exactly this loop, ``core.loop_simulation``): the
+ROS-free (the nodes run exactly this loop, ``core.loop.simulation``): the
 located point must lie within 0.5 % of the sampled-loop Hopf point from the
 eigenvalue analysis, or carry the explicit flag ``confirmed = False``.
 """

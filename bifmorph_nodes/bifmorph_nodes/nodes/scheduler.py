@@ -1,6 +1,6 @@
 """scheduler: moves a at fixed b toward the boundary, detects the onset, records it.
 
-A thin adapter over :class:`core.sweep.SweepScheduler`: every
+A thin adapter over :class:`core.interrogation.SweepScheduler`: every
 ``sensor/sample`` is fed to the state machine; its events become
 ``controller/gains``, ``boundary/points`` (transient-local: a late or restarted
 detector gets every point), ``scheduler/status`` and log lines. Services

@@ -32,7 +32,11 @@ class ApproachMixin:
             return
         self._suspect, self._remeasured = None, 0
         self._probes.append(probe)
-        if self._sign_probability(probe) >= math.sqrt(self.config.confidence_level):
+        # a decaying fit that did not resolve its pair may hide the growing mode; the
+        # refinement's probes at the zero only feed its regression (at the zero each has a
+        # 2.5 % chance of a sure wrong sign, and an end moved past the onset loses it)
+        if not self._refining and (probe.resolved or probe.growth_rate > 0) and \
+                self._sign_probability(probe) >= math.sqrt(self.config.confidence_level):
             if probe.growth_rate < 0:
                 if self._lower is None or self._ahead(probe.a, self._lower.a):
                     self._lower = probe
@@ -52,7 +56,7 @@ class ApproachMixin:
             self._confirm_growth(probe, events)
 
     def _distrust(self, probe: Probe, events: list[Event]) -> str | None:
-        """Why the fit of ``probe`` breaks a safeguard (:mod:`.sweep_safeguards`); None if not.
+        """Why the fit of ``probe`` breaks a safeguard (:mod:`.safeguards`); None if not.
 
         Approach: its pair must continue the last accepted pair, unless this is
         the re-measurement of a rejected fit and agrees with it (two against one:

@@ -6,7 +6,14 @@ import math
 import numpy as np
 
 from ..analysis.onset import JumpDetector
-from .config import BRACKET_GUARD, CLOSE_FRACTION, PROBE_OVERSHOOT, SECANT_SPAN
+from .config import (
+    BRACKET_GUARD,
+    CLOSE_FRACTION,
+    NOISY_ROOT_ERROR,
+    NOISY_ROOT_PROBES,
+    PROBE_OVERSHOOT,
+    SECANT_SPAN,
+)
 from .events import Event, Progress
 from .probing import normal_cdf
 from .safeguards import fallback_probe, mode_mismatch
@@ -20,7 +27,14 @@ class BisectionMixin:
         lo, hi = self._lower, self._upper
         if lo is not None and hi is not None and \
                 abs(hi.a - lo.a) <= self._bracket_tolerance() * max(abs(lo.a), abs(hi.a)):
-            self._bracketed(events)
+            refine = self._refinement() if not self._out_of_probes(refining=True) else None
+            if refine is None:
+                self._bracketed(events)
+                return
+            self._refining = True
+            events.append(Progress(f"b={self._b:g}: the noisy point is not yet within the "
+                                   f"tolerance; probing again at a={refine:.6g}"))
+            self._begin_dwell(refine, c.dwell, events)
             return
         if self._out_of_probes():
             if self._noise is not None and self._noisy_point(events):
@@ -69,6 +83,26 @@ class BisectionMixin:
                                        confirmed=False, frequency=hi.frequency), events)
         return True
 
+    def _refinement(self) -> float | None:
+        """Under noise, where to probe again before the bracket's point is published.
+
+        The regression's zero while its standard error exceeds
+        :data:`.config.NOISY_ROOT_ERROR` tolerances (the bracket's middle while
+        the probes give no zero); None once the point is that sure, without noise,
+        or under noise too strong for the long dwells (:data:`.config.NOISY_LONG_DWELL_RATIO`:
+        the tolerance is out of reach there, and more probes only use up the time).
+        """
+        if self._noise is None or not self._long_dwell:
+            return None
+        fit = self._regression_root()
+        if fit is None:
+            return 0.5 * (self._lower.a + self._upper.a)
+        root, error, probes = fit
+        if probes >= NOISY_ROOT_PROBES and \
+                error <= NOISY_ROOT_ERROR * self.config.tolerance * abs(root):
+            return None
+        return root
+
     def _root_estimate(self) -> float | None:
         """The best estimate of the onset from the probes so far.
 
@@ -91,8 +125,8 @@ class BisectionMixin:
                 root = self._predicted
         return root if root is not None and math.isfinite(root) else None
 
-    def _regression_root(self) -> float | None:
-        """The zero of a weighted straight line through the probes around the bracket.
+    def _regression_root(self) -> tuple[float, float, int] | None:
+        """The zero of a weighted line through the probes near the bracket, its error, the probes.
 
         Under sensor noise every probe near the onset carries an error of ~0.01,
         so the secant through two of them is as uncertain; the line fitted (weights
@@ -103,8 +137,11 @@ class BisectionMixin:
         larger kicks of the noisy regime (responses up to ~8e-3) make the cubic
         shift the gain by up to 0.1 % of ``a``: each probe counts at its
         effective gain (:meth:`.probing.Probe.effective_gain`), so the zero is the
-        linear loop's. None if the line does not rise towards the boundary or
-        its zero leaves the bracket.
+        linear loop's. The standard error propagates the line's covariance
+        (scaled up by the reduced chi-square when the probes scatter more than
+        their errors say) to the zero. None if the line does not rise towards
+        the boundary or its zero lies more than a bracket width from the
+        bracket's middle (it may leave the bracket: an end's sure sign can be wrong).
         """
         c = self.config
         lo, hi = self._lower, self._upper
@@ -117,13 +154,17 @@ class BisectionMixin:
         a = np.array([p.effective_gain(c.beta, c.gamma) for p in near]) - middle
         weights = np.array([1.0 / p.error for p in near])
         design = np.column_stack([np.ones_like(a), a]) * weights[:, None]
-        (offset, slope), *_ = np.linalg.lstsq(
-            design, np.array([p.growth_rate for p in near]) * weights, rcond=None)
+        rates = np.array([p.growth_rate for p in near]) * weights
+        (offset, slope), *_ = np.linalg.lstsq(design, rates, rcond=None)
         if not slope * c.direction > 0:
             return None
         root = middle - offset / slope
-        low, high = sorted((lo.a, hi.a))
-        return float(root) if low <= root <= high else None
+        if not abs(root - middle) <= reach:  # a bracket end's wrong sign may leave it outside
+            return None
+        chi2 = float(np.sum((design @ (offset, slope) - rates) ** 2))
+        covariance = np.linalg.inv(design.T @ design) * max(1.0, chi2 / (len(near) - 2))
+        gradient = np.array([-1.0 / slope, offset / slope ** 2])  # of root - middle
+        return float(root), float(math.sqrt(gradient @ covariance @ gradient)), len(near)
 
     def _next_probe(self) -> float:
         """Where to probe next: close the bracket to the tolerance with confident ends.
@@ -187,11 +228,13 @@ class BisectionMixin:
             self._give_up(f"the bracket's unstable end is another mode: {mismatch}", events)
             return
         low, high = sorted((lo.a, hi.a))
-        self._onset = self._regression_root() if self._noise is not None else None
+        fit = self._regression_root() if self._noise is not None else None
+        self._onset, self._onset_error = fit[:2] if fit is not None else (None, 0.0)
         if self._onset is None:
             self._onset = self._root_estimate()
-        if self._onset is None or not low <= self._onset <= high:
-            self._onset = lo.a - lo.growth_rate * (hi.a - lo.a) / (hi.growth_rate - lo.growth_rate)
+            if self._onset is None or not low <= self._onset <= high:
+                slope = (hi.growth_rate - lo.growth_rate) / (hi.a - lo.a)
+                self._onset = lo.a - lo.growth_rate / slope
         events.append(Progress(
             f"b={self._b:g}: onset bracketed in [{lo.a:.6g}, {hi.a:.6g}], "
             f"interpolated a={self._onset:.6g}"))

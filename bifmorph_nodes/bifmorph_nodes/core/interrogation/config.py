@@ -142,9 +142,38 @@ NOISY_LONG_DWELL_RATIO = 0.05
 #: (97.5 %) only ~0.4 to ~1 (0.1 % to 0.25 %) from the onset, where the growth
 #: rate changes by ~0.05 to ~0.026 per unit of a (measured on the sampled loop's
 #: eigenvalues). The point is the zero of a line fitted through all probes near
-#: the bracket (:meth:`.bisection.BisectionMixin._regression_root`), whose error
-#: stays inside the tolerance; the wider bracket is the honest interval.
+#: the bracket (:meth:`.bisection.BisectionMixin._regression_root`), refined until
+#: its standard error is NOISY_ROOT_ERROR tolerances; the interval holds the
+#: bracket and that zero +- its error at the confidence level.
 NOISY_TOLERANCE_SCALE = 5.0
+
+
+#: Standard error of the noisy point (the regression's zero), in tolerances, at
+#: which the sweep stops refining it: |error| < tolerance at 99.99 % if the probes'
+#: errors were exact; they are estimates, and at a third of the tolerance 5 % of
+#: the points still missed it (seed-4243 validation, h = 0.001). Until then it
+#: probes again at the zero: growth-rate errors of ~0.01 put one probe's zero
+#: ~0.1 % off, and with the bracket's 3-4 probes 7 % of the points missed 0.1 %.
+NOISY_ROOT_ERROR = 0.25
+
+
+#: The regression's standard error needs this many probes near the bracket:
+#: with fewer, its chi-square scale has one degree of freedom and says little.
+NOISY_ROOT_PROBES = 4
+
+
+#: Probes the refinement may add beyond ``max_probes`` (per b): with the bracket's
+#: own, the 16 of the default budget ran out for 15 % of the points at h = 0.001.
+NOISY_REFINEMENT_PROBES = 8
+
+
+#: A probe's growth rate whose own fit scatters (bootstrap) more than this many
+#: times the error the noise explains (the fed-back noise and the floor) did not
+#: resolve its pair: it cannot be a bracket's stable end (a growing record is
+#: growing whatever the split of its pair). Measured under 0.1 % noise:
+#: resolved fits scatter 0.01-7 times that; one that split the flutter mode into
+#: 31.63/31.95, both at -0.72 +- 0.35, 0.45 % past the onset, 35 times.
+UNRESOLVED_FIT_RATIO = 10.0
 
 
 #: A probe whose response ends larger than it started, with the linear force
@@ -278,7 +307,7 @@ class SweepConfig:
     fallback_step : float
         Step of the fallback ramp from the last stable ``a``, a fraction of
         ``|a|`` in (tolerance, trust_region]
-        (:data:`.sweep_safeguards.DEFAULT_FALLBACK_STEP`).
+        (:data:`.safeguards.DEFAULT_FALLBACK_STEP`).
     max_fallback_probes : int
         Probes added to ``max_probes`` once the sweep falls back (>= 1).
     max_remeasurements : int
@@ -286,7 +315,7 @@ class SweepConfig:
         before the sweep falls back (>= 1).
     mode_tolerance : float
         Relative frequency difference within which two fits are the same mode,
-        in (0, 1) (:data:`.sweep_safeguards.MODE_FREQUENCY_TOLERANCE`).
+        in (0, 1) (:data:`.safeguards.MODE_FREQUENCY_TOLERANCE`).
     """
 
     b_values: tuple[float, ...] = (0.0,)

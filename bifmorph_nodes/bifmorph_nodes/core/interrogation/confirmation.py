@@ -1,6 +1,8 @@
 """Confirmation: a point is published only once the far side of its bracket is shown unstable."""
 from __future__ import annotations
 
+from statistics import NormalDist
+
 from .events import BoundaryFound, Event, MeasuredBoundaryPoint, Progress
 from .probing import Probe
 
@@ -11,7 +13,10 @@ class ConfirmationMixin:
     def _point(self, *, amplitude: float, subcritical: bool, confirmed: bool,
                frequency: float) -> MeasuredBoundaryPoint:
         lo, hi = self._lower, self._upper
-        low, high = sorted((lo.a, hi.a))
+        # the interval holds the bracket and the regression's zero to the confidence level
+        spread = NormalDist().inv_cdf(0.5 + 0.5 * self.config.confidence_level) * self._onset_error
+        low = min(lo.a, hi.a, self._onset - spread)
+        high = max(lo.a, hi.a, self._onset + spread)
         return MeasuredBoundaryPoint(
             a=self._onset, b=self._b, a_lower=low, a_upper=high,
             confidence_level=self._confidence(), frequency=frequency, amplitude=amplitude,
@@ -61,6 +66,7 @@ class ConfirmationMixin:
         refuted = self._upper
         self._probes.remove(refuted)
         self._upper, self._kept_side, self._detector = None, 0, None
+        self._refining = False
         self._start_fallback(f"the bracket's unstable end a={refuted.a:.6g} was refuted: no "
                              f"jump at a={self._a:.6g} past it", events)
 

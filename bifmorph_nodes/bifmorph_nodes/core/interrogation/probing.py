@@ -16,10 +16,12 @@ from .config import (
     NOISY_KICK_SCALE,
     NOISY_LONG_DWELL_RATIO,
     NOISY_RATIO,
+    NOISY_REFINEMENT_PROBES,
     NOISY_TOLERANCE_SCALE,
     PROBE_RESIDUE_FRACTION,
     RESIDUE_FRACTION,
     SATURATION_FRACTION,
+    UNRESOLVED_FIT_RATIO,
 )
 from .events import Event, GainsCommand, Progress
 
@@ -35,6 +37,13 @@ class Probe:
     residue: float = 0.0  # peak |w| over the window's last RESIDUE_FRACTION
     mean_square: float = 0.0  # of the response w over the window, sensor noise removed
     kicked: float = 0.0  # amplitude of w over the window's first RESIDUE_FRACTION, noise removed
+    fit_error: float = 0.0  # the critical mode's own (bootstrap) growth-rate scatter
+    noise_error: float = GROWTH_RATE_ERROR_FLOOR  # the part of ``error`` the noise explains
+
+    @property
+    def resolved(self) -> bool:
+        """False if the fit scatters far beyond the noise (:data:`.config.UNRESOLVED_FIT_RATIO`)."""
+        return self.fit_error <= UNRESOLVED_FIT_RATIO * self.noise_error
 
     def effective_gain(self, beta: float, gamma: float) -> float:
         """The linear gain the cubic and quintic terms make of ``a`` at this response.
@@ -171,13 +180,14 @@ class ProbingMixin:
             # saturated cycle as neutral: it grew, and at least at this rate
             rate = max(rate, math.log(residue / kicked) / (t[-1] - t[0]))
         mean_square = max(float(np.mean(y[:, 0] ** 2)) - float(noise[0]) ** 2, 0.0)
-        error = math.hypot(critical.growth_rate_error, GROWTH_RATE_ERROR_FLOOR)
+        noise_error = GROWTH_RATE_ERROR_FLOOR
         if self._noise is not None:
             impulse = c.kick_force * dwell.kick_scale * c.kick_samples * self._period
-            error = math.hypot(error, fed_back_noise_growth_error(
+            noise_error = math.hypot(noise_error, fed_back_noise_growth_error(
                 (dwell.a, self._b), noise, self._period, t[-1] - t[0], impulse))
+        error = math.hypot(critical.growth_rate_error, noise_error)
         return Probe(dwell.a, rate, error, critical.frequency, modes, peak,
-                     residue, mean_square, kicked)
+                     residue, mean_square, kicked, critical.growth_rate_error, noise_error)
 
     def _bracket_tolerance(self) -> float:
         """Relative width at which a bracket is closed (wider in the noisy regime)."""
@@ -199,7 +209,9 @@ class ProbingMixin:
         """True if ``a`` lies further towards the boundary than ``than``."""
         return (a - than) * self.config.direction > 0
 
-    def _out_of_probes(self) -> bool:
+    def _out_of_probes(self, *, refining: bool = False) -> bool:
         c = self.config
         budget = c.max_probes + (c.max_fallback_probes if self._fallback is not None else 0)
+        if refining and self._noise is not None:
+            budget += NOISY_REFINEMENT_PROBES
         return self._measured >= budget

@@ -104,6 +104,7 @@ class SweepScheduler(StatusMixin, ProbingMixin, ApproachMixin, BisectionMixin, C
         self._lower: Probe | None = None
         self._upper: Probe | None = None
         self._kept_side = 0
+        self._refining = False  # probing a closed noisy bracket's zero: its ends stay
         self._predicted: float | None = None
         self._measured = 0  # dwell probes of this b, rejected fits included
         self._suspect: Probe | None = None  # the last rejected fit, to be outvoted
@@ -112,6 +113,7 @@ class SweepScheduler(StatusMixin, ProbingMixin, ApproachMixin, BisectionMixin, C
         self._detector: JumpDetector | None = None
         self._jump_time: float | None = None
         self._onset: float | None = None
+        self._onset_error = 0.0
         self._last_step: int | None = None
         self._recovery_start: float | None = None
         self._confirm_start: float | None = None
@@ -240,8 +242,9 @@ class SweepScheduler(StatusMixin, ProbingMixin, ApproachMixin, BisectionMixin, C
         self._b_start = self._time
         self._probes = []
         self._lower = self._upper = None
-        self._kept_side = 0
+        self._kept_side, self._refining = 0, False
         self._predicted = self._onset = None
+        self._onset_error = 0.0  # standard error of a noisy point's regression zero
         self._measured, self._suspect, self._remeasured, self._fallback = 0, None, 0, None
         self._needs_rest = False
         self._ramp_level = 0

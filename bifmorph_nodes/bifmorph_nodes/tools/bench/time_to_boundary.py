@@ -4,7 +4,7 @@ Run ``python -m bifmorph_nodes.tools.bench.time_to_boundary [--quick] [--json]``
 
 Both strategies locate the healthy b = 0 Hopf point of the m = 80 panel
 (h = 0.0005) in the same run, on the same ROS-free sampled loop
-(:class:`.core.loop_simulation.SampledLoopSimulation`: the plant node's
+(:class:`.core.loop.simulation.SampledLoopSimulation`: the plant node's
 integrator with the structural stretching, the controller node's logic),
 from the same start ``a``, with the same subcritical design:
 

@@ -1,9 +1,9 @@
 """One campaign scenario: the sweep, the prediction and the estimate, as a JSON record.
 
 The same objects the nodes run: the scheduler node's sweep
-(:func:`.core.sweep.sampled_sweep_config`, :class:`.core.sweep.SweepScheduler`)
-driven by :func:`.core.sweep.run_sweep` against the plant and controller
-nodes' loop (:class:`.core.loop_simulation.SampledLoopSimulation`), and the
+(:func:`.core.interrogation.sampled_sweep_config`, :class:`.core.interrogation.SweepScheduler`)
+driven by :func:`.core.interrogation.run_sweep` against the plant and controller
+nodes' loop (:class:`.core.loop.simulation.SampledLoopSimulation`), and the
 detector's :class:`.core.identification.PanelDamageIdentifier`, built from the
 healthy panel and the loop of the points. The prediction is the Hopf point of
 the TRUE damaged panel on the same sampled loop (the plant's integrator, as
