@@ -6,7 +6,7 @@ from rclpy.serialization import serialize_message
 from bifmorph_nodes.bag.analysis import analyze_bag, format_analysis
 from bifmorph_nodes.bag.reader import open_bag
 from bifmorph_nodes.bag.writer import BagWriter
-from bifmorph_nodes.core.identification.damage_map import DamageMapResult, FoundDamage
+from bifmorph_nodes.core.identification.map_result import DamageMapResult, FoundDamage
 from bifmorph_nodes.ros import topics
 from bifmorph_nodes.ros.conversions import damage_map_to_msg, failed_damage_map_msg
 

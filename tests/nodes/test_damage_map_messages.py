@@ -12,7 +12,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from bifmorph_msgs.msg import BoundaryPoint, DamageMap
 from bifmorph_nodes.core.identification import as_observations
-from bifmorph_nodes.core.identification.damage_map import DamageMapResult, FoundDamage
+from bifmorph_nodes.core.identification.map_result import DamageMapResult, FoundDamage
 from bifmorph_nodes.core.validation import ParameterError
 from bifmorph_nodes.ros.conversions import (
     damage_map_from_msg,

@@ -16,7 +16,7 @@ from bifmorph_msgs.msg import FeedbackGains
 from bifmorph_msgs.msg import FoundDamage as FoundDamageMsg
 
 from ..core.identification import METHOD_MODEL_LESS
-from ..core.identification.damage_map import DamageMapResult, FoundDamage
+from ..core.identification.map_result import DamageMapResult, FoundDamage
 from ..core.identification.station_predictions import StationObservation, station_observations
 from ..core.loop.controller import PAPER_STATION, SAMPLE_STATION, ForceCommand
 from ..core.loop.feedback import FeedbackLaw
@@ -179,7 +179,7 @@ def failed_estimate_msg(method: str, reason: str, *, scenario: str, points_used:
 
 def damage_map_to_msg(result: DamageMapResult, *, scenario: str,
                       msg: DamageMapMsg | None = None) -> DamageMapMsg:
-    """A ``DamageMap`` message for a :class:`core.identification.damage_map.DamageMapResult`
+    """A ``DamageMap`` message for a :class:`core.identification.map_result.DamageMapResult`
     (header left to the caller)."""
     msg = msg if msg is not None else DamageMapMsg()
     msg.status = DamageMapMsg.STATUS_OK
