@@ -50,3 +50,37 @@ def test_two_dask_workers_give_the_serial_results_and_a_resumed_run_skips(tmp_pa
     summary = summarize(serial)
     assert summary["points"]["found"]["rate"] == 1.0
     assert summary["estimates"]["station_detection_rate"]["rate"] == 1.0
+
+
+def test_a_stiff_first_crossing_is_recorded_and_the_flutter_mode_predicted():
+    """Seed-5151 acceptance scenario 48 (h = 0.001; 28 % over 2 sections at x = 0.43 and
+    23 % over 3 at 0.61): the loop's first crossing is a nearly undamped stiff mode aliased
+    to ~2984 rad/tau (a = -239.8 at b = 0, growth ~0.002 per time unit at a = -400); the
+    sweep measures the flutter mode at -462.5. The prediction must be the flutter mode's,
+    checked against the sampled loop's eigenvalues: the band's growth changes sign there."""
+    import numpy as np
+
+    from bifmorph_nodes.core.analysis.stability import SampledLoop, eigenvalues
+    from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters
+    from bifmorph_nodes.tools.campaign.scenario import FLUTTER_BAND_LIMIT, predicted_points
+    from bifmorph_nodes.tools.campaign.spec import Damage
+
+    damage = (Damage(0.42757260743497133, 2, 0.27628620107283797),
+              Damage(0.6137267994085294, 3, 0.22930914462904006))
+    model = PanelModel(PanelParameters(damage=tuple(d.region(80) for d in damage)))
+    stiff = {}
+    (predicted,) = predicted_points(model, (0.0,), 0.001, {0.0: -462.5}, stiff)
+    assert stiff[0.0]["frequency"] > FLUTTER_BAND_LIMIT
+    assert stiff[0.0]["a"] == pytest.approx(-239.8, rel=1e-3)
+    loop = SampledLoop(0.001, hold="integrator")
+
+    def flutter_band(a):
+        z = eigenvalues(model, a, 0.0, loop)
+        z = z[np.abs(np.angle(z)) / 0.001 <= FLUTTER_BAND_LIMIT]
+        return z[np.argmax(np.abs(z))]
+
+    for a, growing in ((predicted * 0.9999, False), (predicted * 1.0001, True)):
+        z = flutter_band(a)
+        assert (abs(z) > 1) == growing, (a, z)
+        assert np.angle(z) / 0.001 == pytest.approx(30.8, abs=1.0)  # the flutter pair
+    assert predicted == pytest.approx(-462.5, rel=1e-3)  # where the sweep found it

@@ -16,8 +16,10 @@ import math
 import time
 from types import SimpleNamespace
 
+import numpy as np
+
 from ...core.analysis.boundary import hopf_point
-from ...core.analysis.stability import SampledLoop
+from ...core.analysis.stability import SampledLoop, loop_matrices
 from ...core.identification import PanelDamageIdentifier
 from ...core.interrogation import (
     BoundaryFound,
@@ -29,7 +31,7 @@ from ...core.interrogation import (
 from ...core.loop.feedback import FeedbackLaw
 from ...core.loop.simulation import SampledLoopSimulation
 from ...core.models.panel import PanelModel
-from ...core.validation import BifmorphError, ParameterError
+from ...core.validation import BifmorphError, ConvergenceError, ParameterError
 from .spec import BASE_PANEL, Scenario
 
 #: A point "agrees" with the prediction within this relative error (issue 14, item 9).
@@ -39,6 +41,12 @@ FALLBACK_CONFIDENCE = 0.95
 #: Half-width of the prediction's starting bracket around a measured point, relative:
 #: 30 times the 0.1 % the sweep locates a point to.
 PREDICTION_BRACKET = 0.03
+#: Modes below this frequency (rad per time unit: ten times the flutter pair's ~31.7)
+#: make the flutter band the sweep measures (the kicked ~89 mode and its neighbours
+#: included); the aliased stiff modes near pi / h lie far above.
+FLUTTER_BAND_LIMIT = 317.0
+#: Relative bracket to which :func:`flutter_crossing` solves (far below the 0.1 % asked).
+FLUTTER_TOLERANCE = 1e-7
 #: Identifiers kept per worker process, one per control period.
 IDENTIFIER_CACHE = 4
 
@@ -59,13 +67,20 @@ def worker_identifier(period: float, b_grid: tuple[float, ...]) -> PanelDamageId
 
 
 def predicted_points(model: PanelModel, b_values, period: float,
-                     measured: dict | None = None) -> list[float | None]:
-    """Hopf ``a`` of ``model`` on the plant node's sampled loop at each ``b`` (None: none).
+                     measured: dict | None = None,
+                     stiff: dict | None = None) -> list[float | None]:
+    """Flutter-mode Hopf ``a`` of ``model`` on the plant node's sampled loop at each ``b``.
 
     Where a point was measured at ``b`` (``measured[b]``), the solve starts
     from a bracket of +-``PREDICTION_BRACKET`` around it, checked to be stable
     at its near end and unstable at its far end (half the cost of the scan
     from ``a = 0``); a bracket that fails the check falls back to the scan.
+    Where the loop's first crossing is a stiff mode above
+    :data:`FLUTTER_BAND_LIMIT` (heavy damage at h = 0.001 takes a nearly
+    undamped mode aliased to ~2980 rad/tau across at growth rates of ~0.002 per
+    time unit), that crossing goes into ``stiff[b]`` and the prediction is the
+    flutter mode's (:func:`flutter_crossing`), the boundary the sweep measures.
+    None: no crossing found.
     """
     loop = SampledLoop(period, hold="integrator")
     measured = measured or {}
@@ -77,12 +92,55 @@ def predicted_points(model: PanelModel, b_values, period: float,
                        measured[b] * (1 + PREDICTION_BRACKET))
         try:
             try:
-                out.append(hopf_point(model, b, loop, a_bracket=bracket).a)
+                point = hopf_point(model, b, loop, a_bracket=bracket)
             except ParameterError:  # the bracket does not straddle a crossing: scan
-                out.append(hopf_point(model, b, loop).a)
+                point = hopf_point(model, b, loop)
+            if point.frequency > FLUTTER_BAND_LIMIT:
+                if stiff is not None:
+                    stiff[b] = {"a": point.a, "frequency": point.frequency}
+                start = point.a if bracket is None else max(bracket, key=abs) / (
+                    (1 + PREDICTION_BRACKET) / (1 - PREDICTION_BRACKET))
+                try:
+                    out.append(flutter_crossing(model, b, loop, start))
+                except ConvergenceError:  # the band already grows at the bracket's near end
+                    out.append(flutter_crossing(model, b, loop, point.a))
+            else:
+                out.append(point.a)
         except BifmorphError:
             out.append(None)
     return out
+
+
+def flutter_crossing(model: PanelModel, b: float, loop: SampledLoop, stable: float) -> float:
+    """The first crossing beyond ``stable`` of the modes below :data:`FLUTTER_BAND_LIMIT`.
+
+    Steps ``a`` by 1 % of ``|a|`` away from 0 until a mode of the band grows,
+    then bisects on the band's largest growth rate to :data:`FLUTTER_TOLERANCE`
+    relative (``stable`` must have every mode of the band decaying).
+
+    Raises
+    ------
+    ConvergenceError
+        If no mode of the band crosses within 10 times ``|stable|``.
+    """
+    mats = loop_matrices(model, loop)
+
+    def band_growth(a: float) -> float:
+        eigenvalues = np.linalg.eigvals(mats.closed(a, b))
+        in_band = np.abs(np.angle(eigenvalues)) / loop.period <= FLUTTER_BAND_LIMIT
+        return float(np.max(mats.growth_rates(eigenvalues[in_band])))
+
+    if band_growth(stable) >= 0:
+        raise ConvergenceError(f"the flutter band already grows at a = {stable:.6g}, b = {b:g}")
+    near, far = stable, stable
+    while band_growth(far) < 0:
+        near, far = far, far * 1.01
+        if abs(far) > 10 * abs(stable):
+            raise ConvergenceError(f"no flutter-band crossing beyond a = {stable:.6g}, b = {b:g}")
+    while abs(far - near) > FLUTTER_TOLERANCE * abs(far):
+        middle = 0.5 * (near + far)
+        near, far = (middle, far) if band_growth(middle) < 0 else (near, middle)
+    return 0.5 * (near + far)
 
 
 def run_scenario(scenario: Scenario, b_grid: tuple[float, ...], max_time: float) -> dict:
@@ -114,8 +172,9 @@ def _interrogate(scenario: Scenario, b_grid: tuple[float, ...], max_time: float)
     found = [e.point for e in events if isinstance(e, BoundaryFound)]
     failures = [e.message for e in events
                 if isinstance(e, Progress) and "no boundary point" in e.message]
+    stiff: dict = {}
     predicted = dict(zip(scenario.b_values, predicted_points(
-        model, scenario.b_values, period, {p.b: p.a for p in found}), strict=True))
+        model, scenario.b_values, period, {p.b: p.a for p in found}, stiff), strict=True))
     points = [point_record(p, predicted.get(p.b)) for p in found]
     estimate, estimate_error = None, None
     if found:
@@ -133,6 +192,8 @@ def _interrogate(scenario: Scenario, b_grid: tuple[float, ...], max_time: float)
         "sweep": {"phase": scheduler.phase, "sim_time": simulation.time,
                   "failures": failures},
         "predicted": [predicted[b] for b in scenario.b_values],
+        # the loop's first crossing where it is a stiff mode, not the flutter mode (or None)
+        "stiff_crossing": [stiff.get(b) for b in scenario.b_values],
         "points": points, "estimate": estimate, "estimate_error": estimate_error,
         "cpu_time": time.process_time() - started})
 

@@ -48,6 +48,8 @@ def point_statistics(records: list[dict]) -> dict:
     errors = np.array([p["relative_error"] for p in judged])
     out = {"asked": asked, "found": rate(len(points), asked),
            "unpredicted": len(points) - len(judged),
+           # b values whose loop first crosses in a stiff mode (judged on the flutter mode's)
+           "stiff_first": sum(1 for r in records for c in r.get("stiff_crossing", ()) if c),
            "coverage": rate(sum(p["covered"] for p in judged), len(judged)),
            "agree": rate(sum(p["agrees"] for p in judged), len(judged)),
            "confirmed": rate(sum(bool(p["confirmed"]) for p in points), len(points))}
@@ -171,6 +173,8 @@ def format_summary(summary: dict) -> str:
              f"within 0.1 % of pred. {pct(p['agree'])}",
              f"95 % interval covers  {pct(p['coverage'])}",
              f"bias vs prediction    {p.get('bias', math.nan):+.4%}",
+             f"stiff first crossing  {p.get('stiff_first', 0)} b values (judged on the "
+             f"flutter mode)",
              f"detection (damaged)   {pct(e['detection_rate'])}",
              f"  at the station      {pct(e['station_detection_rate'])}",
              f"  elsewhere           {pct(e['off_station_detection_rate'])}",
