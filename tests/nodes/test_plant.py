@@ -150,7 +150,8 @@ def test_plant_trips_above_the_hard_displacement_limit(node_process, probe):
     for step in range(1, STEPS):
         assert probe.spin_until(lambda step=step: samples[-1].step == step)
         commands.publish(command(step, 10.0))
-    assert probe.spin_until(lambda: statuses[-1].step >= STEPS)
+    # the status and the last sample travel on two topics: either may arrive first
+    assert probe.spin_until(lambda: statuses[-1].step >= STEPS and samples[-1].step >= STEPS)
     assert statuses[-1].state == PlantStatus.STATE_TRIPPED
     ring_down = SampledPlant(PanelModel(), H)
     expected = []
