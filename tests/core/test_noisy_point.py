@@ -99,6 +99,21 @@ def test_the_sweep_probes_again_at_the_zero_until_it_is_within_a_quarter_toleran
     assert too_noisy._refinement() is None
 
 
+def test_probes_that_contradict_an_end_stop_the_refinement():
+    """Validation seed 4243, scenario 17 (h = 0.001, b = 1.5): the unstable end read +0.05 +-
+    0.024 0.3 % short of the onset; 40 probes at the bracket's middle all decayed, and the
+    refinement spent the whole budget there. A line without a zero near the bracket ends it."""
+    rng = np.random.default_rng(17)
+    scheduler = noisy_scheduler((), rng)
+    lower, upper = scheduler._lower, scheduler._upper
+    lower.growth_rate, upper.growth_rate, upper.error = -0.03, 0.05, 0.024  # as measured
+    middle = [Probe(ONSET, -0.06 + rng.normal(0.0, ERROR), ERROR, 31.0, (), 1e-3)
+              for _ in range(10)]
+    scheduler._probes = [lower, *middle, upper]
+    assert scheduler._regression_root() is None
+    assert scheduler._refinement() is None
+
+
 def test_a_decaying_fit_that_does_not_resolve_its_pair_is_flagged():
     resolved = Probe(-500.0, -0.05, 0.012, 31.6, (), 1e-3, fit_error=0.005, noise_error=0.01)
     split = Probe(-503.3, -0.72, 0.35, 31.6, (), 1e-3, fit_error=0.35, noise_error=0.01)

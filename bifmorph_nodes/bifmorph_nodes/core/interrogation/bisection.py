@@ -87,16 +87,22 @@ class BisectionMixin:
         """Under noise, where to probe again before the bracket's point is published.
 
         The regression's zero while its standard error exceeds
-        :data:`.config.NOISY_ROOT_ERROR` tolerances (the bracket's middle while
-        the probes give no zero); None once the point is that sure, without noise,
-        or under noise too strong for the long dwells (:data:`.config.NOISY_LONG_DWELL_RATIO`:
-        the tolerance is out of reach there, and more probes only use up the time).
+        :data:`.config.NOISY_ROOT_ERROR` tolerances (the secant's zero while too
+        few probes lie near the bracket for a line); None once the point is that
+        sure, without noise, under noise too strong for the long dwells
+        (:data:`.config.NOISY_LONG_DWELL_RATIO`: the tolerance is out of reach
+        there, and more probes only use up the time), or when the probes near
+        the bracket give no zero: the line contradicts an end's sign, and more
+        probes in the bracket cannot mend that (measured: 40 probes at its middle,
+        all decaying, for an unstable end read 2 sigma from its true sign).
         """
         if self._noise is None or not self._long_dwell:
             return None
+        if len(self._near_probes()) < 3:
+            return self._root_estimate()
         fit = self._regression_root()
         if fit is None:
-            return 0.5 * (self._lower.a + self._upper.a)
+            return None
         root, error, probes = fit
         if probes >= NOISY_ROOT_PROBES and \
                 error <= NOISY_ROOT_ERROR * self.config.tolerance * abs(root):
@@ -147,8 +153,7 @@ class BisectionMixin:
         lo, hi = self._lower, self._upper
         middle = 0.5 * (lo.a + hi.a)
         reach = abs(hi.a - lo.a)
-        near = [p for p in self._probes
-                if math.isfinite(p.growth_rate) and abs(p.a - middle) <= reach]
+        near = self._near_probes()
         if len(near) < 3:
             return None
         a = np.array([p.effective_gain(c.beta, c.gamma) for p in near]) - middle
@@ -165,6 +170,13 @@ class BisectionMixin:
         covariance = np.linalg.inv(design.T @ design) * max(1.0, chi2 / (len(near) - 2))
         gradient = np.array([-1.0 / slope, offset / slope ** 2])  # of root - middle
         return float(root), float(math.sqrt(gradient @ covariance @ gradient)), len(near)
+
+    def _near_probes(self) -> list:
+        """The probes within one bracket width of the bracket's middle (the line's)."""
+        middle = 0.5 * (self._lower.a + self._upper.a)
+        reach = abs(self._upper.a - self._lower.a)
+        return [p for p in self._probes
+                if math.isfinite(p.growth_rate) and abs(p.a - middle) <= reach]
 
     def _next_probe(self) -> float:
         """Where to probe next: close the bracket to the tolerance with confident ends.
