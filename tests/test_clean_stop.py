@@ -59,9 +59,15 @@ def test_ctrl_c_twice_stops_every_node_quietly_and_the_bag_is_finished(
                                                            f"/{topics.COMMAND}"})
     controller = node_process("controller")
     plant = node_process("plant", params={"control_period": 0.001, "status_period": 0.01})
-    for process, name in ((recorder, "recorder"), (controller, "controller"), (plant, "plant")):
+    for process, name in ((controller, "controller"), (plant, "plant")):
         process.wait_for_graph(name)
-    assert probe.spin_until(lambda: statuses and statuses[-1].step >= RUNNING_STEPS,
+    # the recorder finds topics by polling the graph: under load it may subscribe
+    # after the loop has started, so the loop's steps count from that subscription
+    recorder.wait_for_graph("recorder", subscribers=[topics.PLANT_STATUS, topics.COMMAND],
+                            timeout=60.0)
+    assert probe.spin_until(lambda: statuses, timeout=60.0), "the plant published no status"
+    recorded_from = statuses[-1].step
+    assert probe.spin_until(lambda: statuses[-1].step >= recorded_from + RUNNING_STEPS,
                             timeout=60.0), "the loop did not run"
 
     # the controller first: the plant then waits for commands in its watchdog timer,
@@ -78,7 +84,9 @@ def test_ctrl_c_twice_stops_every_node_quietly_and_the_bag_is_finished(
         assert not noise, f"{name}:\n{log}"
     summary = open_bag(bag_path).summary()
     assert not summary.recovered, "the recorder did not finish its file"
-    assert summary.message_count > 0
+    counts = {topic.name: topic.message_count for topic in summary.topics}
+    assert counts.get(f"/{topics.PLANT_STATUS}", 0) > 0 and \
+        counts.get(f"/{topics.COMMAND}", 0) > 0, counts
 
 
 #: A node that presses Ctrl-C twice inside its own timer callback, run as a console

@@ -50,21 +50,12 @@ def node_params(node: str, **params) -> dict:
     return {f"{node}:{name}": value for name, value in params.items()}
 
 
-def wait_for(process, pattern: str, timeout: float) -> None:
-    """Wait until ``pattern`` is in the process's log."""
-    deadline = time.monotonic() + timeout
-    while not re.search(pattern, process.log()):
-        assert process.running, process.log()
-        assert time.monotonic() < deadline, f"no {pattern!r} in {timeout} s:\n{process.log()}"
-        time.sleep(0.05)
-
-
 def test_a_plant_alone_waits_for_its_controller_without_a_fault(node_process, probe):
     plant = node_process("plant", params_file=config_path("bifmorph.yaml"),
                          params=node_params("plant", control_period=H))
     plant.wait_for_graph("plant", publishers=[topics.SENSOR], subscribers=[topics.COMMAND],
                          timeout=60.0)
-    wait_for(plant, "plant ready", timeout=30.0)
+    plant.wait_for_log("plant ready", timeout=30.0)
     time.sleep(ALONE)
     log = plant.log()
     assert re.search(r"\[INFO\].*waiting for a controller", log), log
@@ -84,12 +75,12 @@ def test_a_recorded_run_holds_every_step_in_order_on_the_sim_clock(node_process,
     scheduler = node_process("scheduler", params_file=config,
                              params=node_params("scheduler", b_values=[0.0]))
     # the loop could run now, but the plant waits for the recorder
-    wait_for(plant, r"\[INFO\].*waiting for recorder 'recorder' on sensor/sample", 60.0)
-    wait_for(scheduler, "scheduler ready", 60.0)
+    plant.wait_for_log(r"\[INFO\].*waiting for recorder 'recorder' on sensor/sample", 60.0)
+    scheduler.wait_for_log("scheduler ready", 60.0)
     recorder = node_process("recorder", params_file=config, params=node_params(
         "recorder", output_directory=str(tmp_path), bag_name="run", discovery_period=0.1,
         exclude=r"/rosout|/parameter_events|.*/plant/shape"))
-    wait_for(plant, "sample 0 goes out", timeout=60.0)
+    plant.wait_for_log("sample 0 goes out", timeout=60.0)
     time.sleep(RUN)
     for process in (plant, controller, scheduler):  # the loop stops, then its observers
         process.interrupt(timeout=STOP_TIMEOUT)

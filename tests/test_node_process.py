@@ -227,6 +227,22 @@ def test_process_that_exits_early_fails_fast_with_its_log(node_process, tmp_path
     assert crasher.interrupt() == 3
 
 
+def test_wait_for_log_returns_the_match_and_fails_fast_on_exit(node_process, tmp_path):
+    crasher = node_process(write_script(tmp_path, 'crasher', CRASHER))
+    assert crasher.wait_for_log(r'about to (\w+)', timeout=20.0).group(1) == 'fail'
+    started = time.monotonic()
+    with pytest.raises(NodeProcessError, match=r"exited \(3\) before logging 'never'"):
+        crasher.wait_for_log('never', timeout=20.0)
+    assert time.monotonic() - started < 10.0
+
+
+def test_wait_for_log_times_out_naming_the_pattern(node_process, tmp_path):
+    stubborn = node_process(write_script(tmp_path, 'stubborn', STUBBORN))
+    with pytest.raises(NodeProcessError, match=r"logged no 'never' within 0.3 s"):
+        stubborn.wait_for_log('never', timeout=0.3)
+    stubborn.kill()
+
+
 def test_interrupt_raises_and_kills_when_sigint_is_ignored(node_process, tmp_path):
     stubborn = node_process(write_script(tmp_path, 'stubborn', STUBBORN))
     stubborn.wait_for_graph('stubborn', timeout=20.0)

@@ -49,17 +49,6 @@ def start_recorder(node_process, tmp_path: Path, **params):
     return recorder
 
 
-def wait_for_line(process, pattern: str, timeout: float) -> re.Match:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        match = re.search(pattern, process.log())
-        if match:
-            return match
-        assert process.running, process.log()
-        time.sleep(0.05)
-    raise AssertionError(f"no {pattern!r} within {timeout} s:\n{process.log()}")
-
-
 def expected(type_name: str, count: int) -> list:
     return [sample(type_name, i) for i in range(count)]
 
@@ -85,7 +74,7 @@ def test_every_type_survives_record_and_read_and_sigint_finishes_the_file(
                               exclude=f"/rosout|/parameter_events|{topic_of(EXCLUDED)}")
     talker = start_talker(node_process, tmp_path, count=count, rate=50.0,
                           wait_for=f"(?!{topic_of(EXCLUDED)}$).*")
-    wait_for_line(talker, "PUBLISHED", timeout=30.0)
+    talker.wait_for_log("PUBLISHED", timeout=30.0)
     time.sleep(0.5)
     assert recorder.interrupt(timeout=5.0) == 0
     bag_dir = tmp_path / "bag"
@@ -126,7 +115,7 @@ def test_sigkill_leaves_everything_but_the_last_chunk(node_process, tmp_path):
     recorder = start_recorder(node_process, tmp_path, chunk_size=chunk_size,
                               chunk_interval=0.0, include=topic_of(SENSOR))
     talker = start_talker(node_process, tmp_path, count=count, rate=1000.0, types=SENSOR)
-    wait_for_line(talker, "PUBLISHED", timeout=30.0)
+    talker.wait_for_log("PUBLISHED", timeout=30.0)
     time.sleep(1.0)  # everything received and queued chunks written
     recorder.kill()
     bag_dir = tmp_path / "bag"
@@ -156,7 +145,7 @@ def test_at_2000_messages_per_second_every_message_is_recorded_or_counted_and_si
     recorder = start_recorder(node_process, tmp_path, include="/rt/.*")
     talker = start_talker(node_process, tmp_path, count=count, rate=rate,
                           types=f"{SENSOR},{COMMAND}")
-    match = wait_for_line(talker, r"PUBLISHED .* in ([0-9.]+) s", timeout=60.0)
+    match = talker.wait_for_log(r"PUBLISHED .* in ([0-9.]+) s", timeout=60.0)
     achieved = count / float(match.group(1))
     print(f"talker rate {achieved:.0f} msg/s per topic (asked {rate:.0f})")
     assert achieved > 0.4 * rate  # a loaded machine slows the talker; drops still count

@@ -22,6 +22,7 @@ import json
 import math
 import numbers
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -32,6 +33,9 @@ from pathlib import Path
 
 #: Seconds between two looks at the ROS graph in :meth:`NodeProcess.wait_for_graph`.
 GRAPH_POLL_INTERVAL = 0.05
+
+#: Seconds between two looks at the captured output in :meth:`NodeProcess.wait_for_log`.
+LOG_POLL_INTERVAL = 0.05
 
 #: Default time allowed for a node to exit after SIGINT (issue 2: "exits cleanly
 #: on SIGINT within 2 s").
@@ -319,6 +323,29 @@ class NodeProcess:
             return self.log_path.read_text(encoding='utf-8', errors='replace')
         except FileNotFoundError:
             return ''
+
+    def wait_for_log(self, pattern: str, timeout: float) -> re.Match:
+        """Wait until regex ``pattern`` is in the captured output; return its match.
+
+        Raises
+        ------
+        NodeProcessError
+            If the process exits first, or if ``timeout`` seconds pass; the
+            message carries the captured output.
+        """
+        deadline = time.monotonic() + timeout
+        while True:
+            log = self.log()
+            match = re.search(pattern, log)
+            if match:
+                return match
+            if not self.running:
+                raise NodeProcessError(f'{self.executable!r} exited ({self.returncode}) '
+                                       f'before logging {pattern!r}', log=log)
+            if time.monotonic() > deadline:
+                raise NodeProcessError(f'{self.executable!r} logged no {pattern!r} within '
+                                       f'{timeout} s', log=log)
+            time.sleep(LOG_POLL_INTERVAL)
 
     # -- stopping ---------------------------------------------------------------
 
