@@ -36,6 +36,19 @@ def test_station_level_is_the_loss_of_the_sensor_node():
     assert away.station_level == 0.0
 
 
+def test_expected_cost_ranks_scenarios_as_the_acceptance_campaign_measured():
+    """Seed 5151, mean CPU-s per point: 1.7 and 1.8 noise-free at h = 0.0005 and
+    0.001, 5.4 and 12.0 with 0.1 % noise; the dearest start first on Dask."""
+    spec = load_spec({"groups": [{"scenarios": [
+        {"control_period": h, "b_values": [-2.0, 0.0, 2.0][:count], "noise": noise}
+        for h, noise, count in ((0.0005, 0.0, 2), (0.001, 0.0, 3), (0.0005, 6.4e-5, 2),
+                                (0.001, 6.4e-5, 3), (0.001, 6.4e-5, 1))]}]})
+    clean_fine, clean, noisy_fine, noisy, noisy_one = (s.expected_cost for s in spec.scenarios())
+    assert noisy > noisy_fine > clean > clean_fine and noisy == pytest.approx(3 * noisy_one)
+    assert noisy_fine / 2 == pytest.approx(5.4 / 1.7, rel=0.4)
+    assert noisy / 3 == pytest.approx(12.0 / 1.8, rel=0.4)
+
+
 @pytest.mark.parametrize(("spec", "words"), [
     ({"groups": [{"random": 3, "level": [0.0, 0.9]}]}, ["groups[0].level[1]", "0.9"]),
     ({"groups": [{"random": 3, "colour": 1}]}, ["groups[0]", "colour", "allowed"]),

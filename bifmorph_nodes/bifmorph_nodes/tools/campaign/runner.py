@@ -92,9 +92,11 @@ def _run_dask(spec, todo, store, bar, workers, scheduler) -> tuple[str, float]:
         client, where = Client(scheduler), f"scheduler {scheduler}"
     cpu = 0.0
     try:
+        # the dearest first: a noisy scenario costs up to 7 cheap ones, and one
+        # left for last keeps one worker busy while the others idle
         futures = [client.submit(run_scenario, scenario, spec.b_grid, spec.max_time,
                                  key=f"bifmorph-scenario-{spec.digest[:12]}-{scenario.index}",
-                                 pure=False)
+                                 priority=scenario.expected_cost, pure=False)
                    for scenario in todo]
         for future in as_completed(futures):
             cpu += _finish(store, future.result(), bar)

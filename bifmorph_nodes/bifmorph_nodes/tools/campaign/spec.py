@@ -77,6 +77,9 @@ PLAN_DEFAULTS = {**RANDOM_DEFAULTS, "width_sections": [1, 1], "level": [0.05, 0.
 #: Entries of an inline plan (the scheduler parameters ``bifmorph plan`` writes).
 PLAN_KEYS = ("stations", "b_values", "kinds", "tolerances", "expected_a")
 TOP_KEYS = ("seed", "b_grid", "max_time", "groups")
+#: Extra cost of a noisy point over a noise-free one, per second of control period
+#: (:attr:`Scenario.expected_cost`).
+NOISY_POINT_COST = 6000.0
 SCENARIO_KEYS = ("control_period", "b_values", "noise", "noise_seed", "damage")
 DAMAGE_KEYS = ("location", "width_sections", "level")
 #: The panel every scenario damages: the default design (x_s = x_a = 1/2, m = 80).
@@ -119,6 +122,17 @@ class Scenario:
         ratio = stiffness_ratio_profile(np.array([BASE_PANEL.sensor_location]),
                                         self.panel().damage)
         return float(1.0 - ratio[0])
+
+    @property
+    def expected_cost(self) -> float:
+        """CPU time relative to one noise-free point, to start the dearest first.
+
+        Seed 5151's acceptance campaign: a noise-free point costs ~1.8 CPU-s at
+        either h; a noisy one (long dwells, refinement probes) 3x that at
+        h = 0.0005 and 7x at h = 0.001.
+        """
+        per_point = 1.0 + NOISY_POINT_COST * self.control_period if self.noise else 1.0
+        return len(self.b_values) * per_point
 
     def to_dict(self) -> dict:
         return asdict(self)
