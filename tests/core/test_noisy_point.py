@@ -139,3 +139,48 @@ def test_the_campaign_scenario_whose_split_fit_closed_a_bracket_past_the_onset()
         predicted = hopf_point(model, point.b, SampledLoop(0.0005, hold="integrator")).a
         assert abs(point.a / predicted - 1) <= 1e-3, (point, predicted)
         assert point.a_lower <= predicted <= point.a_upper, (point, predicted)
+
+
+def test_an_approach_probe_is_no_bracket_end_under_noise():
+    """Seed-5151 acceptance scenarios 130 (h = 0.001) and 426 (h = 0.0005): an approach
+    probe (short dwell, no bootstrap) 0.35-0.55 % past the onset read a sure decay and stayed
+    the stable end; the points lay 0.45-0.55 % past the onset. A closed bracket drops such an
+    end and measures its side again, with the bisection's long, bootstrapped dwell."""
+    rng = np.random.default_rng(5)
+    scheduler = noisy_scheduler((1.1, -1.1, 0.3), rng)
+    scheduler.phase, scheduler._b = "bisecting", 0.0
+    approach, upper = scheduler._lower, scheduler._upper
+    approach.bootstrapped = False
+    scheduler._probes.append(approach)
+    assert scheduler._regression_root() is not None
+    assert approach not in scheduler._near_probes()  # its error misses the fit's scatter
+    events = []
+    scheduler._bisect(events)
+    assert scheduler._lower is None and scheduler._upper is upper
+    assert any("no bracket end" in getattr(e, "message", "") for e in events)
+    dwell = scheduler._dwell
+    assert upper.a < dwell.a < approach.a  # the stable side of the unstable end
+    assert dwell.duration == pytest.approx(scheduler._noisy_dwell())
+
+    noise_free = noisy_scheduler((1.1, -1.1, 0.3), rng)  # without noise it is an end
+    noise_free._noise = None
+    noise_free._lower.bootstrapped = False
+    assert not noise_free._drop_unbootstrapped_ends([])
+    assert noise_free._lower is not None
+
+
+def test_the_campaign_scenario_whose_approach_probe_closed_a_bracket_past_the_onset():
+    """Seed-5151 scenario 426 (h = 0.0005, 0.1 % noise, 26.8 % over 4 sections at x = 0.68
+    and 8.2 % over 2 at 0.5, b = -3.5): the approach probe at a = -400 read -0.166 +- 0.059
+    0.48 % past the onset (-398.08); the point came out at -400.29 in [-401.80, -400]."""
+    damage = (Damage(location=0.6807920310983075, width_sections=4, level=0.26785703582120785),
+              Damage(location=0.5, width_sections=2, level=0.08187525287646498))
+    model = PanelModel(PanelParameters(damage=tuple(d.region(80) for d in damage)))
+    sim = SampledLoopSimulation(model, FeedbackLaw(0.0, 0.0), 0.0005, sensor_noise=6.4e-5,
+                                seed=391233315, enabled=False)
+    scheduler = SweepScheduler(sampled_sweep_config(0.0005, b_values=(-3.5,)))
+    events = run_sweep(scheduler, sim, max_time=3000.0)
+    (point,) = [e.point for e in events if isinstance(e, BoundaryFound)]
+    predicted = hopf_point(model, point.b, SampledLoop(0.0005, hold="integrator")).a
+    assert abs(point.a / predicted - 1) <= 1e-3, (point, predicted)
+    assert point.a_lower <= predicted <= point.a_upper, (point, predicted)

@@ -25,8 +25,13 @@ class BisectionMixin:
     def _bisect(self, events: list[Event]) -> None:
         c = self.config
         lo, hi = self._lower, self._upper
-        if lo is not None and hi is not None and \
-                abs(hi.a - lo.a) <= self._bracket_tolerance() * max(abs(lo.a), abs(hi.a)):
+        closed = lo is not None and hi is not None and \
+            abs(hi.a - lo.a) <= self._bracket_tolerance() * max(abs(lo.a), abs(hi.a))
+        if closed and self._drop_unbootstrapped_ends(events):
+            if not self._out_of_probes():
+                self._begin_dwell(self._next_probe(), c.dwell, events)
+                return
+        elif closed:
             refine = self._refinement() if not self._out_of_probes(refining=True) else None
             if refine is None:
                 self._bracketed(events)
@@ -48,6 +53,33 @@ class BisectionMixin:
                 f"a={lo.a:.6g} at or past it is stable", events)
             return
         self._begin_dwell(self._next_probe(), c.dwell, events)
+
+    def _drop_unbootstrapped_ends(self, events: list[Event]) -> bool:
+        """Under noise, a bracket closes only on ends whose errors hold their fits' scatter.
+
+        An approach probe's dwell is short and its error is the fed-back noise's
+        alone (no bootstrap). Measured (h = 0.0005 and 0.001, 0.1 % noise): such a
+        probe 0.35-0.55 % past the onset read a sure decay (-0.11 +- 0.024 and
+        -0.17 +- 0.059) and stayed the stable end, so the point lay 0.45-0.55 %
+        past the onset while the bisection's own probes near it all grew. Such
+        an end is dropped, and the bisection measures that side again. True if
+        one was dropped.
+        """
+        if self._noise is None:
+            return False
+        dropped = False
+        for side in ("_lower", "_upper"):
+            end = getattr(self, side)
+            if not end.bootstrapped:
+                setattr(self, side, None)
+                dropped = True
+                events.append(Progress(
+                    f"b={self._b:g}: the approach probe at a={end.a:.6g} is no bracket end "
+                    f"under sensor noise (its short dwell has no bootstrap error); measuring "
+                    f"that side again"))
+        if dropped:
+            self._kept_side = 0
+        return dropped
 
     def _noisy_point(self, events: list[Event]) -> bool:
         """Out of probes under sensor noise: publish what the probes show, if anything.
@@ -172,11 +204,14 @@ class BisectionMixin:
         return float(root), float(math.sqrt(gradient @ covariance @ gradient)), len(near)
 
     def _near_probes(self) -> list:
-        """The probes within one bracket width of the bracket's middle (the line's)."""
+        """The probes within one bracket width of the bracket's middle (the line's).
+
+        Bootstrapped ones only: an approach probe's error misses its fit's scatter.
+        """
         middle = 0.5 * (self._lower.a + self._upper.a)
         reach = abs(self._upper.a - self._lower.a)
-        return [p for p in self._probes
-                if math.isfinite(p.growth_rate) and abs(p.a - middle) <= reach]
+        return [p for p in self._probes if p.bootstrapped and
+                math.isfinite(p.growth_rate) and abs(p.a - middle) <= reach]
 
     def _next_probe(self) -> float:
         """Where to probe next: close the bracket to the tolerance with confident ends.

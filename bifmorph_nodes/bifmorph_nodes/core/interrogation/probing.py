@@ -39,6 +39,7 @@ class Probe:
     kicked: float = 0.0  # amplitude of w over the window's first RESIDUE_FRACTION, noise removed
     fit_error: float = 0.0  # the critical mode's own (bootstrap) growth-rate scatter
     noise_error: float = GROWTH_RATE_ERROR_FLOOR  # the part of ``error`` the noise explains
+    bootstrapped: bool = True  # ``error`` holds the fit's bootstrap scatter (not the approach's)
 
     @property
     def resolved(self) -> bool:
@@ -187,7 +188,8 @@ class ProbingMixin:
                 (dwell.a, self._b), noise, self._period, t[-1] - t[0], impulse))
         error = math.hypot(critical.growth_rate_error, noise_error)
         return Probe(dwell.a, rate, error, critical.frequency, modes, peak,
-                     residue, mean_square, kicked, critical.growth_rate_error, noise_error)
+                     residue, mean_square, kicked, critical.growth_rate_error, noise_error,
+                     bootstrapped=bootstrap > 0)
 
     def _bracket_tolerance(self) -> float:
         """Relative width at which a bracket is closed (wider in the noisy regime)."""
