@@ -1,7 +1,7 @@
 # The acceptance campaign of issue 14, item 9, as ONE command:
 #   bifmorph campaign run bifmorph_nodes/config/campaign_acceptance.yaml --output out/campaign
 # (resumable: run it again to continue; `bifmorph campaign summary out/campaign` redoes
-# the summary). Every key is shown with its default; see bifmorph_nodes/campaign/spec.py.
+# the summary). Every key is shown with its default; see bifmorph_nodes/bifmorph_nodes/tools/campaign/spec.py.
 seed: 5151                       # earlier: 1217 (before the noise fix), 2026, 4242 (partial, before the noisy refinement)
 # every b is drawn from this grid (the identifier caches its healthy quantities per b)
 b_grid: {low: -4.0, high: 4.0, step: 0.5}

@@ -130,9 +130,10 @@ class BisectionMixin:
         """
         if self._noise is None or not self._long_dwell:
             return None
-        if len(self._near_probes()) < 3:
+        neighbourhood = self._bracket_neighbourhood()
+        if len(neighbourhood[2]) < 3:
             return self._root_estimate()
-        fit = self._regression_root()
+        fit = self._regression_root(neighbourhood)
         if fit is None:
             return None
         root, error, probes = fit
@@ -163,7 +164,7 @@ class BisectionMixin:
                 root = self._predicted
         return root if root is not None and math.isfinite(root) else None
 
-    def _regression_root(self) -> tuple[float, float, int] | None:
+    def _regression_root(self, neighbourhood=None) -> tuple[float, float, int] | None:
         """The zero of a weighted line through the probes near the bracket, its error, the probes.
 
         Under sensor noise every probe near the onset carries an error of ~0.01,
@@ -180,12 +181,10 @@ class BisectionMixin:
         their errors say) to the zero. None if the line does not rise towards
         the boundary or its zero lies more than a bracket width from the
         bracket's middle (it may leave the bracket: an end's sure sign can be wrong).
+        ``neighbourhood`` is :meth:`_bracket_neighbourhood`'s, if the caller has it.
         """
         c = self.config
-        lo, hi = self._lower, self._upper
-        middle = 0.5 * (lo.a + hi.a)
-        reach = abs(hi.a - lo.a)
-        near = self._near_probes()
+        middle, reach, near = neighbourhood or self._bracket_neighbourhood()
         if len(near) < 3:
             return None
         a = np.array([p.effective_gain(c.beta, c.gamma) for p in near]) - middle
@@ -203,15 +202,16 @@ class BisectionMixin:
         gradient = np.array([-1.0 / slope, offset / slope ** 2])  # of root - middle
         return float(root), float(math.sqrt(gradient @ covariance @ gradient)), len(near)
 
-    def _near_probes(self) -> list:
-        """The probes within one bracket width of the bracket's middle (the line's).
+    def _bracket_neighbourhood(self) -> tuple[float, float, list]:
+        """The bracket's middle, its width, and the probes within that width of the middle.
 
-        Bootstrapped ones only: an approach probe's error misses its fit's scatter.
+        Bootstrapped probes only (the line's): an approach probe's error misses
+        its fit's scatter.
         """
         middle = 0.5 * (self._lower.a + self._upper.a)
         reach = abs(self._upper.a - self._lower.a)
-        return [p for p in self._probes if p.bootstrapped and
-                math.isfinite(p.growth_rate) and abs(p.a - middle) <= reach]
+        return middle, reach, [p for p in self._probes if p.bootstrapped and
+                               math.isfinite(p.growth_rate) and abs(p.a - middle) <= reach]
 
     def _next_probe(self) -> float:
         """Where to probe next: close the bracket to the tolerance with confident ends.
