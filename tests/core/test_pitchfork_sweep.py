@@ -165,3 +165,35 @@ def test_status_reports_phase_gains_bracket_and_points(subcritical_run):
     last = finished.points[-1]
     assert (done.phase, done.points, done.b) == ("done", len(SUBCRITICAL_B), SUBCRITICAL_B[-1])
     assert done.bracket[0] <= last.a <= done.bracket[1] and done.probes >= last.probes
+
+
+def test_a_sweep_started_past_the_divergence_steps_back_to_it(divergence):
+    """Seed-1515 map campaign: >= 18 % on a station's node moved its divergence below the
+    planned start (0.6 a*), and the point was lost ("unstable already at a_start"). From
+    7 past the divergence the sweep steps back by a_step after a recovery, then brackets it."""
+    start = divergence + 7.0
+    sweep = PitchforkSweep(sampled_sweep_config(H, **{**CONFIG, "a_start": start}))
+    simulation = SampledLoopSimulation(PANEL, FeedbackLaw(a=0.0), H, hold="integrator",
+                                       enabled=False)
+    events = run_sweep(sweep, simulation, max_time=400.0)
+    (point,) = [e.point for e in events if isinstance(e, BoundaryFound)]
+    backs = [e for e in events if isinstance(e, Progress) and "stepping back" in e.message]
+    assert len(backs) == 2  # unstable at divergence + 7 and + 3, stable at - 1
+    assert sweep.phase == "done"
+    assert point.a_lower <= divergence <= point.a_upper
+    assert abs(point.a - divergence) <= TOLERANCE * divergence
+
+
+
+def test_a_sweep_never_steps_back_past_a_zero(divergence):
+    """A step that would cross a = 0 (the open loop) ends the b with the reason instead."""
+    start = divergence + 8.0
+    sweep = PitchforkSweep(sampled_sweep_config(
+        H, **{**CONFIG, "a_start": start, "a_step": 1.5 * start}))
+    simulation = SampledLoopSimulation(PANEL, FeedbackLaw(a=0.0), H, hold="integrator",
+                                       enabled=False)
+    events = run_sweep(sweep, simulation, max_time=200.0)
+    assert not [e for e in events if isinstance(e, BoundaryFound)]
+    messages = [e.message for e in events if isinstance(e, Progress)]
+    assert any(f"unstable already at a = {start:g}" in m for m in messages), messages
+    assert not any("stepping back" in m for m in messages)

@@ -14,7 +14,9 @@ the same configuration, events and interface:
    than its error, or when ``|w|`` reached ``jump_amplitude`` (the panel left
    for a buckled state). Before the split into two real modes (~0.2 % short
    of the onset at x = 1/4) the critical mode still oscillates: no real mode,
-   a stable probe.
+   a stable probe. A first probe already unstable (a damage moved the divergence
+   below ``a_start``) steps back by ``a_step`` after a recovery until a probe is
+   stable (never past ``a = 0``).
 2. *bisecting*: regula falsi on the real growth rate between the last stable
    and the first unstable probe (bisection while the stable end has no real
    mode), until the bracket is narrower than ``tolerance`` of ``|a|``. The
@@ -168,6 +170,8 @@ class PitchforkSweep(StatusMixin):
         self._probes: list[RealProbe] = []
         self._lower: RealProbe | None = None
         self._upper: RealProbe | None = None
+        #: +n: the stable end replaced n times in a row (the unstable one kept), -n: the other
+        self._kept_side = 0
         self._enabled = False  # whether the last command closed the loop
         # subcritical confirmation: stage ('jump', 'hysteresis'), its start, the |w| blocks
         # [(min, max)] and the open one [start, min, max], the settled jump
@@ -274,17 +278,24 @@ class PitchforkSweep(StatusMixin):
         events.append(Progress(f"b={self._b:g}: a={probe.a:.6g}: {rate}"
                                f"{' (unstable)' if probe.unstable else ''}"))
         if probe.unstable:
-            self._upper = probe
+            self._upper, self._kept_side = probe, min(self._kept_side, 0) - 1
         else:
-            self._lower = probe
+            self._lower, self._kept_side = probe, max(self._kept_side, 0) + 1
         if self._upper is None:
             if len(self._probes) >= c.max_probes:
                 self._give_up(f"no divergence within {c.max_probes} probes", events)
                 return
             self._begin_probe(probe.a + c.a_step, events)
             return
-        if self._lower is None:
-            self._give_up(f"unstable already at a_start = {c.a_start:g}", events)
+        if self._lower is None:  # started past the divergence: step back, as the Hopf sweep does
+            back = probe.a - c.a_step
+            if back * probe.a <= 0 or len(self._probes) >= c.max_probes:
+                self._give_up(f"unstable already at a = {probe.a:g} (from a_start = "
+                              f"{c.a_start:g}, in steps of {c.a_step:g})", events)
+                return
+            events.append(Progress(f"b={self._b:g}: a={probe.a:.6g} is already unstable; "
+                                   f"stepping back to a={back:.6g}"))
+            self._recover("back", events)
             return
         lower, upper = self._lower, self._upper
         if abs(upper.a - lower.a) <= c.tolerance * abs(upper.a):
@@ -306,14 +317,21 @@ class PitchforkSweep(StatusMixin):
         self._begin_probe(self._next_a(), events)
 
     def _zero_estimate(self) -> float:
-        """Where the real growth rate crosses zero: the secant through the bracket's ends,
-        or its middle while the stable end has no real mode."""
+        """Where the real growth rate crosses zero: the secant through the bracket's ends
+        (Illinois: an end kept twice in a row counts at half its growth rate, once more
+        for each further time, else the secant of the curved growth rate creeps from one
+        side: measured, brackets at b = 10 still 2-4 tolerances wide after 32 probes), or
+        its middle while the stable end has no real mode."""
         lower, upper = self._lower, self._upper
         if lower.growth_rate is None or upper.growth_rate is None or \
                 not upper.growth_rate > lower.growth_rate:
             return 0.5 * (lower.a + upper.a)
-        return lower.a - lower.growth_rate * (upper.a - lower.a) / (
-            upper.growth_rate - lower.growth_rate)
+        s_lower, s_upper = lower.growth_rate, upper.growth_rate
+        if self._kept_side >= 2:  # the stable end replaced twice: the unstable one is stale
+            s_upper /= 2 ** (self._kept_side - 1)
+        elif self._kept_side <= -2:
+            s_lower /= 2 ** (-self._kept_side - 1)
+        return lower.a - s_lower * (upper.a - lower.a) / (s_upper - s_lower)
 
     def _next_a(self) -> float:
         a = self._zero_estimate()
@@ -428,7 +446,8 @@ class PitchforkSweep(StatusMixin):
 
     def _recover(self, then: str, events: list[Event], past_fold: bool = False) -> None:
         """Cut the feedback (or, ``past_fold``, move ``a`` short of the fold of the
-        subcritical branch); once at rest, ``then``: 'bisect' (next probe) or 'next' (b)."""
+        subcritical branch); once at rest, ``then``: 'bisect' (next probe), 'back' (a
+        step back from an unstable start) or 'next' (b)."""
         c = self.config
         if past_fold:
             onset = self.points[-1].a
@@ -469,6 +488,9 @@ class PitchforkSweep(StatusMixin):
         if self._after_rest == "bisect":
             self._enter("bisecting", f"b={self._b:g}: bisecting again", events)
             self._begin_probe(self._next_a(), events)
+        elif self._after_rest == "back":
+            self._enter("approaching", f"b={self._b:g}: approaching again", events)
+            self._begin_probe(self._upper.a - c.a_step, events)
         else:
             self._next_b(events)
 
@@ -491,7 +513,7 @@ class PitchforkSweep(StatusMixin):
         c = self.config
         self._b = self._queue.pop(0)
         self._b_start = self._time if self._time is not None else 0.0
-        self._probes, self._lower, self._upper = [], None, None
+        self._probes, self._lower, self._upper, self._kept_side = [], None, None, 0
         self._enter("approaching", f"b={self._b:g}: approaching the divergence from "
                     f"a={c.a_start:.6g} (pitchfork)", events)
         self._begin_probe(c.a_start, events)
