@@ -197,3 +197,42 @@ def test_a_sweep_never_steps_back_past_a_zero(divergence):
     messages = [e.message for e in events if isinstance(e, Progress)]
     assert any(f"unstable already at a = {start:g}" in m for m in messages), messages
     assert not any("stepping back" in m for m in messages)
+
+
+def test_a_b10_leg_closes_its_bracket_within_the_plan_s_probe_budget():
+    """Seed-1515 map campaign, scenario 47 (h = 0.001; 19.4 % at x = 0.251 and 16.6 % at
+    0.752, one section each): the station-0.3, b = 10 leg (tolerance 2.5e-4) crept from one
+    side and ended "bracket still 0.00876 wide after 32 probes". Illinois closes it."""
+    from bifmorph_nodes.core.interrogation.plan import (
+        PlanRunner,
+        StationBoundaryFound,
+        leg_config,
+        plan_legs,
+    )
+    from bifmorph_nodes.core.interrogation.run import run_plan
+    from bifmorph_nodes.core.models.stations import station_plant
+    from bifmorph_nodes.tools.campaign.spec import Damage
+
+    period = 0.001
+    params = PanelParameters(damage=tuple(
+        Damage(location=x, width_sections=1, level=level).region(80)
+        for x, level in ((0.2510702596137466, 0.19361614030392027),
+                         (0.7516805875858051, 0.1659449312127491))))
+    # the plan's first three entries: the 0.3 leg starts where the 0.1 legs left the panel
+    plan = PlanRunner(plan_legs(stations=[0.1, 0.1, 0.3], b_values=[-10.0, 10.0, 10.0],
+                                kinds=["pitchfork"], tolerances=[0.001, 0.0005, 2.5e-4],
+                                expected_a=[363.0856073929038, 170.82382721691542,
+                                            12.416699335737935]),
+                      lambda leg: leg_config(leg, period))
+    simulation = SampledLoopSimulation(PanelModel(params), FeedbackLaw(0.0, 0.0), period,
+                                       enabled=False)
+    events = run_plan(plan, simulation, max_time=600.0)
+    (found,) = [e for e in events if isinstance(e, StationBoundaryFound) and e.station == 0.3]
+    exact = pitchfork_point(station_plant(params, 0.3), 10.0,
+                            SampledLoop(period, hold="integrator")).a
+    # within the leg's tolerance of the sampled loop's divergence (its bracket lies
+    # 1.2e-4 of a* past it: pitchfork brackets that miss the prediction are still open)
+    assert abs(found.point.a / exact - 1) <= 2.5e-4
+    assert found.point.probes <= leg_config(plan_legs(
+        stations=[0.3], b_values=[10.0], kinds=["pitchfork"], tolerances=[2.5e-4],
+        expected_a=[12.416699335737935])[0], period).max_probes
