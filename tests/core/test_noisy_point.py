@@ -184,3 +184,24 @@ def test_the_campaign_scenario_whose_approach_probe_closed_a_bracket_past_the_on
     predicted = hopf_point(model, point.b, SampledLoop(0.0005, hold="integrator")).a
     assert abs(point.a / predicted - 1) <= 1e-3, (point, predicted)
     assert point.a_lower <= predicted <= point.a_upper, (point, predicted)
+
+
+def test_a_dropped_unstable_approach_end_refuted_by_the_long_dwell_starts_the_ramp():
+    """Validation seed 7373, scenario 15 (h = 0.001, b = 4): the approach probe at a = -460
+    read +0.18 +- 0.03, 7 % short of the onset (-496.0). Dropped from the closed bracket and
+    measured again (stable), it left the bisection stepping 0.45 % at a time; the budget ran
+    out at -476.6 and the point was lost. A refuted approach end starts the fallback ramp."""
+    rng = np.random.default_rng(7)
+    scheduler = noisy_scheduler((1.1, -1.1, 0.3), rng)
+    scheduler.phase, scheduler._b = "bisecting", 4.0
+    approach = scheduler._upper
+    approach.bootstrapped = False
+    scheduler._bisect([])
+    assert scheduler._upper is None and scheduler._dropped_upper is approach
+    assert scheduler._fallback is None
+    # the long dwell at (just past) the dropped end: stable, and sure of it
+    scheduler._lower = Probe(approach.a - 0.02, -0.26, ERROR, 31.0, (), 1e-3)
+    events = []
+    scheduler._bisect(events)
+    assert scheduler._fallback is not None and "refuted" in scheduler._fallback
+    assert any("falling back to a ramp" in getattr(e, "message", "") for e in events)

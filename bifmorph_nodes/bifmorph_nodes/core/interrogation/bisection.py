@@ -46,6 +46,14 @@ class BisectionMixin:
                 return
             self._give_up("the probe budget ran out before the tolerance", events)
             return
+        dropped = self._dropped_upper
+        if hi is None and lo is not None and self._fallback is None and dropped is not None \
+                and not self._ahead(dropped.a, lo.a):
+            # measured: an approach probe read +0.18 +- 0.03 7 % short of the onset; the
+            # bisection's small steps from there ran out of probes before reaching it
+            self._start_fallback(f"the approach probe's growth at a={dropped.a:.6g} was "
+                                 f"refuted: a={lo.a:.6g} is stable", events)
+            return
         if hi is None and lo is not None and self._fallback is None and (
                 self._predicted is None or not self._ahead(self._predicted, lo.a)):
             self._start_fallback(
@@ -62,8 +70,9 @@ class BisectionMixin:
         probe 0.35-0.55 % past the onset read a sure decay (-0.11 +- 0.024 and
         -0.17 +- 0.059) and stayed the stable end, so the point lay 0.45-0.55 %
         past the onset while the bisection's own probes near it all grew. Such
-        an end is dropped, and the bisection measures that side again. True if
-        one was dropped.
+        an end is dropped, and the bisection measures that side again; a stable
+        probe there refutes a dropped unstable end, and the sweep ramps
+        (:meth:`_bisect`). True if one was dropped.
         """
         if self._noise is None:
             return False
@@ -73,6 +82,8 @@ class BisectionMixin:
             if not end.bootstrapped:
                 setattr(self, side, None)
                 dropped = True
+                if side == "_upper":
+                    self._dropped_upper = end
                 events.append(Progress(
                     f"b={self._b:g}: the approach probe at a={end.a:.6g} is no bracket end "
                     f"under sensor noise (its short dwell has no bootstrap error); measuring "

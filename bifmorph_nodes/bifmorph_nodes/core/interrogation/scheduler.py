@@ -105,6 +105,7 @@ class SweepScheduler(StatusMixin, ProbingMixin, ApproachMixin, BisectionMixin, C
         self._upper: Probe | None = None
         self._kept_side = 0
         self._refining = False  # probing a closed noisy bracket's zero: its ends stay
+        self._dropped_upper: Probe | None = None  # an approach probe's growth, measured again
         self._predicted: float | None = None
         self._measured = 0  # dwell probes of this b, rejected fits included
         self._suspect: Probe | None = None  # the last rejected fit, to be outvoted
@@ -242,7 +243,7 @@ class SweepScheduler(StatusMixin, ProbingMixin, ApproachMixin, BisectionMixin, C
         self._b_start = self._time
         self._probes = []
         self._lower = self._upper = None
-        self._kept_side, self._refining = 0, False
+        self._kept_side, self._refining, self._dropped_upper = 0, False, None
         self._predicted = self._onset = None
         self._onset_error = 0.0  # standard error of a noisy point's regression zero
         self._measured, self._suspect, self._remeasured, self._fallback = 0, None, 0, None
