@@ -5,7 +5,7 @@
 # scenario runs the planner's 5-station plan through the ROS-free loop (the scheduler
 # node's PlanRunner, the plant node's station move) and maps the damage with the
 # detector's DamageMapper. See bifmorph_nodes/tools/campaign/spec.py.
-seed: 1515
+seed: 1616                     # earlier: 1515 (before the pitchfork step-back and Illinois fixes)
 max_time: 3000.0               # simulated time per scenario (the plan takes ~210)
 groups:
   - random: 120
