@@ -50,7 +50,8 @@ SWEEPS = {KIND_HOPF: SweepScheduler, KIND_PITCHFORK: PitchforkSweep}
 MOVING = "moving"
 #: An entry with an expected ``a*`` (the planner's healthy prediction) starts its approach
 #: this fraction of ``a*`` from zero: 30 % loss on the station's node moves a pitchfork by
-#: about -27 % (10 % by -9.1 %, issue 15), so the start stays on the stable side.
+#: about -27 % (10 % by -9.1 %, issue 15), so the start stays on the stable side; a larger
+#: shift (up to -45 % at b = 10) makes the pitchfork sweep step back from it.
 EXPECTED_START_FRACTION = 0.6
 #: ... and steps by this fraction of ``a*``: 8 probes from the start to the healthy ``a*``.
 EXPECTED_STEP_FRACTION = 0.05
