@@ -153,7 +153,8 @@ def test_an_approach_probe_is_no_bracket_end_under_noise():
     approach.bootstrapped = False
     scheduler._probes.append(approach)
     assert scheduler._regression_root() is not None
-    assert approach not in scheduler._bracket_neighbourhood()[2]  # its error misses the fit's scatter
+    # its error misses the fit's scatter: no point of the line
+    assert approach not in scheduler._bracket_neighbourhood()[2]
     events = []
     scheduler._bisect(events)
     assert scheduler._lower is None and scheduler._upper is upper
