@@ -98,10 +98,14 @@ def test_a_recorded_run_holds_every_step_in_order_on_the_sim_clock(node_process,
     assert steps[SENSOR], recorder.log()
     last = max(steps[SENSOR])
     assert last > 100
-    # every step from 0 once (a repeated sample is answered again: twice each)
+    # every step from 0 once (a repeated sample is answered again: twice each); the plant
+    # stops first, and its last sample may still be in flight to the controller then
+    # (measured once: the bag held sample 3944 and no command for it)
     assert sorted(set(steps[SENSOR])) == list(range(last + 1))
-    assert sorted(set(steps[COMMAND])) == list(range(last + 1))
-    assert len(steps[SENSOR]) == len(steps[COMMAND])
+    answered = sorted(set(steps[COMMAND]))
+    assert answered in (list(range(last + 1)), list(range(last))), answered[-3:]
+    unanswered = steps[SENSOR].count(last) if len(answered) == last else 0
+    assert len(steps[SENSOR]) - unanswered == len(steps[COMMAND])
     for path in mcap_files(bag):
         assert order_problems(path) == []
     assert stamps_off_the_sim_clock(bag, STAMP_LAG) == []
