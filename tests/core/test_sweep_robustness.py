@@ -26,7 +26,11 @@ from bifmorph_nodes.core.interrogation import (
     approach,
     run_sweep,
 )
-from bifmorph_nodes.core.interrogation.safeguards import mode_mismatch, pair_discontinuity
+from bifmorph_nodes.core.interrogation.safeguards import (
+    illinois_root,
+    mode_mismatch,
+    pair_discontinuity,
+)
 from bifmorph_nodes.core.loop.feedback import FeedbackLaw
 from bifmorph_nodes.core.loop.simulation import SampledLoopSimulation
 from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters, section_damage
@@ -261,3 +265,13 @@ def test_an_unstable_end_refuted_by_no_jump_is_ramped_past(monkeypatch):
     assert_brackets_the_first_crossing(point, a_true)
     assert point.confirmed and point.subcritical
     assert any("was refuted: no jump" in m for m in messages)
+
+
+def test_illinois_root_is_the_secant_until_an_end_is_kept_twice():
+    """Ends (10, -1) and (12, +3): the secant's zero is 10.5; with the stable end replaced
+    twice (kept_side 2) the unstable end counts at +1.5, so 10 + 2/2.5 = 10.8; with the
+    unstable end replaced three times (-3) the stable one counts at -0.25: 10 + 0.5/3.25."""
+    assert illinois_root(10.0, -1.0, 12.0, 3.0, 0) == pytest.approx(10.5)
+    assert illinois_root(10.0, -1.0, 12.0, 3.0, 1) == pytest.approx(10.5)
+    assert illinois_root(10.0, -1.0, 12.0, 3.0, 2) == pytest.approx(10.8)
+    assert illinois_root(10.0, -1.0, 12.0, 3.0, -3) == pytest.approx(10.0 + 0.5 / 3.25)

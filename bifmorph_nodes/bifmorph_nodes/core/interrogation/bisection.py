@@ -16,7 +16,7 @@ from .config import (
 )
 from .events import Event, Progress
 from .probing import normal_cdf
-from .safeguards import fallback_probe, mode_mismatch
+from .safeguards import fallback_probe, illinois_root, mode_mismatch
 
 
 class BisectionMixin:
@@ -243,12 +243,8 @@ class BisectionMixin:
             if abs(self._kept_side) >= 3:  # one end kept three times: bisect
                 return 0.5 * (lo.a + hi.a)
             if root is None or not low + guard <= root <= high - guard:
-                s_lo, s_hi = lo.growth_rate, hi.growth_rate
-                if self._kept_side >= 2:  # lower end replaced twice: the upper one is stale
-                    s_hi /= 2 ** (self._kept_side - 1)
-                elif self._kept_side <= -2:
-                    s_lo /= 2 ** (-self._kept_side - 1)
-                root = lo.a - s_lo * (hi.a - lo.a) / (s_hi - s_lo)
+                root = illinois_root(lo.a, lo.growth_rate, hi.a, hi.growth_rate,
+                                     self._kept_side)
         elif root is None:
             known = lo if lo is not None else hi
             root = known.a + (c.a_step if lo is not None else -c.a_step) * 0.1

@@ -69,6 +69,7 @@ from .events import (
     SweepStatus,
 )
 from .probing import normal_cdf
+from .safeguards import illinois_root
 
 #: Kind of the boundary points this sweep locates.
 KIND_PITCHFORK = "pitchfork"
@@ -326,12 +327,8 @@ class PitchforkSweep(StatusMixin):
         if lower.growth_rate is None or upper.growth_rate is None or \
                 not upper.growth_rate > lower.growth_rate:
             return 0.5 * (lower.a + upper.a)
-        s_lower, s_upper = lower.growth_rate, upper.growth_rate
-        if self._kept_side >= 2:  # the stable end replaced twice: the unstable one is stale
-            s_upper /= 2 ** (self._kept_side - 1)
-        elif self._kept_side <= -2:
-            s_lower /= 2 ** (-self._kept_side - 1)
-        return lower.a - s_lower * (upper.a - lower.a) / (s_upper - s_lower)
+        return illinois_root(lower.a, lower.growth_rate, upper.a, upper.growth_rate,
+                             self._kept_side)
 
     def _next_a(self) -> float:
         a = self._zero_estimate()

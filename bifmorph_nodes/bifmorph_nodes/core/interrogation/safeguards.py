@@ -15,7 +15,9 @@ prediction far off, an unstable probe of another mode. The rules, applied by
   last stable probe, and no probe goes further than that past it;
 - when a rule fails repeatedly, or the prediction is refuted, the sweep ramps
   from the last stable ``a`` in steps of ``fallback_step`` of ``|a|``
-  (:func:`fallback_probe`).
+  (:func:`fallback_probe`);
+- a closing bracket's next point is the Illinois regula falsi zero
+  (:func:`illinois_root`), for the flutter and the divergence sweep alike.
 
 Pure functions of the fitted modes; nothing here knows about the plant.
 """
@@ -113,3 +115,19 @@ def mode_mismatch(stable_pair: Sequence[ModeEstimate], frequency: float, *,
 def fallback_probe(last_stable: float, step: float, direction: float) -> float:
     """The next probe of the fallback ramp: ``step`` of ``|last_stable|`` past it."""
     return last_stable + direction * step * abs(last_stable)
+
+
+def illinois_root(lower_a: float, lower_rate: float, upper_a: float, upper_rate: float,
+                  kept_side: int) -> float:
+    """The regula falsi zero between a stable and an unstable end, Illinois-safeguarded.
+
+    ``kept_side`` is +n when the stable end was replaced n times in a row (the
+    unstable end kept), -n for the other way round. An end kept twice or more
+    counts at half its growth rate, halved again each further time, so the
+    secant of a curved growth rate does not creep from one side.
+    """
+    if kept_side >= 2:
+        upper_rate /= 2 ** (kept_side - 1)
+    elif kept_side <= -2:
+        lower_rate /= 2 ** (-kept_side - 1)
+    return lower_a - lower_rate * (upper_a - lower_a) / (upper_rate - lower_rate)
