@@ -236,3 +236,61 @@ def test_a_b10_leg_closes_its_bracket_within_the_plan_s_probe_budget():
     assert found.point.probes <= leg_config(plan_legs(
         stations=[0.3], b_values=[10.0], kinds=["pitchfork"], tolerances=[2.5e-4],
         expected_a=[12.416699335737935])[0], period).max_probes
+
+
+def _kicks_after_a_stable_probe(residual: float) -> tuple[float, float]:
+    """The kick of a sweep's first probe and of the probe after it, when the first reads
+    a stable real mode (sigma = -0.01) that decays to ``residual`` x its start value."""
+    sweep = PitchforkSweep(sampled_sweep_config(H, **CONFIG))
+    (first,) = [e for e in sweep.start() if isinstance(e, GainsCommand)]
+    rate = np.log(residual) / (sweep.config.settle + sweep.config.dwell)
+    step = 0
+    while True:
+        t = step * H
+        w = 1e-3 * np.exp(rate * t)
+        commands = [e for e in sweep.on_sample(step, t, w, rate * w)
+                    if isinstance(e, GainsCommand)]
+        if commands:
+            return first.kick_force, commands[-1].kick_force
+        step += 1
+
+
+def test_a_probe_after_a_stable_one_starts_from_its_residual_or_kicks_its_way():
+    """Near the divergence the critical mode barely decays: while it holds half the last
+    kick's peak, the next probe runs on it unkicked; below that, the kick goes the
+    residual's way (a kick against it could cancel it)."""
+    first, after_slow_decay = _kicks_after_a_stable_probe(0.8)
+    assert first == CONFIG["kick_force"] and after_slow_decay == 0.0
+    _, after_fast_decay = _kicks_after_a_stable_probe(0.2)
+    assert after_fast_decay == CONFIG["kick_force"]  # w > 0: the residual's sign
+
+
+def test_a_probe_just_past_the_divergence_reads_the_critical_mode_not_its_partner():
+    """Seed-1616 map campaign, scenario 3 (h = 0.001, 20.3 % at x = 0.959): in the
+    station-0.35, b = 10 leg, a kick on the residual of a stable probe cancelled the
+    critical mode (+0.016 at 0.1 % past a*) to 0.27 % of the energy; the probe read its
+    partner (-1.05), stable, and the point fell 0.13 % past a* (the leg's tolerance 0.1 %)."""
+    from bifmorph_nodes.core.interrogation.plan import (
+        PlanRunner,
+        StationBoundaryFound,
+        leg_config,
+        plan_legs,
+    )
+    from bifmorph_nodes.core.interrogation.run import run_plan
+    from bifmorph_nodes.core.models.stations import station_plant
+    from bifmorph_nodes.tools.campaign.spec import Damage
+
+    period, station, b = 0.001, 0.35, 10.0
+    params = PanelParameters(damage=(Damage(location=0.9593896554630288, width_sections=1,
+                                            level=0.2032637459651343).region(80),))
+    plan = PlanRunner(plan_legs(stations=[station], b_values=[b], kinds=["pitchfork"],
+                                tolerances=[0.001], expected_a=[10.417065842630604]),
+                      lambda leg: leg_config(leg, period))
+    simulation = SampledLoopSimulation(PanelModel(params), FeedbackLaw(0.0, 0.0), period,
+                                       enabled=False)
+    events = run_plan(plan, simulation, max_time=600.0)
+    (found,) = [e for e in events if isinstance(e, StationBoundaryFound)]
+    exact = pitchfork_point(station_plant(params, station), b,
+                            SampledLoop(period, hold="integrator")).a
+    # the interpolated zero, well inside the leg's tolerance (measured 7e-6)
+    assert abs(found.point.a / exact - 1) <= 2.5e-4

@@ -16,7 +16,9 @@ the same configuration, events and interface:
    of the onset at x = 1/4) the critical mode still oscillates: no real mode,
    a stable probe. A first probe already unstable (a damage moved the divergence
    below ``a_start``) steps back by ``a_step`` after a recovery until a probe is
-   stable (never past ``a = 0``).
+   stable (never past ``a = 0``). A probe that follows a stable one starts from its
+   residual (:data:`RESIDUAL_FRACTION`): no kick when the critical mode is still there,
+   else a kick in the residual's direction.
 2. *bisecting*: regula falsi on the real growth rate between the last stable
    and the first unstable probe (bisection while the stable end has no real
    mode), until the bracket is narrower than ``tolerance`` of ``|a|``. The
@@ -78,6 +80,15 @@ KIND_PITCHFORK = "pitchfork"
 MIN_REAL_ENERGY = 0.01
 #: Growth rate errors that make a probe's sign certain (normal quantile).
 DECISIVE_SIGMAS = 3.0
+#: A probe that follows a stable one is not kicked while ``|w|`` is at least this share
+#: of the last kicked probe's peak: near the onset the critical mode barely decays, so
+#: the residual already is that mode. A kick on it can cancel it and excite the fast
+#: partner (sigma ~ -1.05) instead. Measured, seed-1616 map campaign: the critical mode
+#: (+0.016) kept 0.27 % of a probe's energy, was judged a trace and the probe, 0.1 %
+#: past the divergence, stable: the point fell 0.13-1.3 % off in 6 of 120 scenarios, and
+#: became false damages. Kicked the residual's way, the same mode keeps its amplitude
+#: instead of losing it.
+RESIDUAL_FRACTION = 0.5
 #: Time |w| must stay below ``rest_amplitude`` to count as rest (tau): two periods of
 #: the free panel's first mode (omega = 7.9 at x = 1/4, a = 0), so a zero crossing of
 #: a ringing panel is not taken for rest (measured: with 0.05 the next probe started
@@ -174,6 +185,9 @@ class PitchforkSweep(StatusMixin):
         #: +n: the stable end replaced n times in a row (the unstable one kept), -n: the other
         self._kept_side = 0
         self._enabled = False  # whether the last command closed the loop
+        self._displacement = 0.0  # the last sample's w
+        self._kick_peak: float | None = None  # peak |w| of this b's last kicked probe
+        self._kicked = False  # whether the current probe was kicked
         # subcritical confirmation: stage ('jump', 'hysteresis'), its start, the |w| blocks
         # [(min, max)] and the open one [start, min, max], the settled jump
         self._stage = ""
@@ -221,7 +235,7 @@ class PitchforkSweep(StatusMixin):
             return []
         if self._last_step is not None and step <= self._last_step:
             return []
-        self._last_step, self._time = step, sim_time
+        self._last_step, self._time, self._displacement = step, sim_time, displacement
         c = self.config
         events: list[Event] = []
         if self.phase == "recovering":  # cut, or short of the fold
@@ -247,9 +261,18 @@ class PitchforkSweep(StatusMixin):
     # -- probes ------------------------------------------------------------------------
 
     def _begin_probe(self, a: float, events: list[Event]) -> None:
+        """Close the loop at ``a``: kicked, or on the residual of a stable probe before
+        (:data:`RESIDUAL_FRACTION`)."""
         c = self.config
+        w = self._displacement
+        chained = self._enabled and self._kick_peak is not None
+        if chained and abs(w) >= RESIDUAL_FRACTION * self._kick_peak:
+            kick = 0.0
+        else:
+            kick = math.copysign(c.kick_force, w) if chained and w != 0.0 else c.kick_force
+        self._kicked = kick != 0.0
         self._a, self._record, self._probe_start = a, [], None
-        events.append(self._command(a, c.kick_force))
+        events.append(self._command(a, kick))
 
     def _command(self, a: float, kick_force: float = 0.0) -> GainsCommand:
         """Close the loop at ``a`` (with a kick if ``kick_force``)."""
@@ -261,6 +284,8 @@ class PitchforkSweep(StatusMixin):
     def _measure(self) -> RealProbe:
         data = np.array(self._record)
         peak = float(np.abs(data[:, 1]).max())
+        if self._kicked:
+            self._kick_peak = peak
         if peak >= self.config.jump_amplitude:  # diverged during the dwell: unstable
             return RealProbe(self._a, None, math.inf, True, peak)
         modes = [m for m in estimate_modes(data[:, 0], data[:, 1:], count=2, real=True,
@@ -511,6 +536,7 @@ class PitchforkSweep(StatusMixin):
         self._b = self._queue.pop(0)
         self._b_start = self._time if self._time is not None else 0.0
         self._probes, self._lower, self._upper, self._kept_side = [], None, None, 0
+        self._kick_peak = None
         self._enter("approaching", f"b={self._b:g}: approaching the divergence from "
                     f"a={c.a_start:.6g} (pitchfork)", events)
         self._begin_probe(c.a_start, events)
