@@ -32,7 +32,7 @@ plant:
     command_timeout: 1.0         # wall s without a command -> SAFE
     sensor_noise: 0.0
     hard_displacement_limit: 1.0 # |w| that trips the plant (W/h)
-    shape_period: 0.02
+    shape_period: 0.04           # tau between plant/shape messages (five per flutter period)
     status_period: 0.05
     clock_decimation: 10
 

@@ -122,7 +122,9 @@ PARAMETERS = (
     ParameterSpec("noise_seed", 0, "seed of the sensor noise", low=0, high=2 ** 31),
     ParameterSpec("hard_displacement_limit", DEFAULT_HARD_LIMIT,
                   "trip when |w| anywhere exceeds it (W/h)", low=0.0),
-    ParameterSpec("shape_period", 0.02, "tau between deflection-shape messages", low=0.0),
+    ParameterSpec("shape_period", 0.04, "tau between deflection-shape messages (0.04: five "
+                  "per flutter period; each costs a subscriber such as the monitor ~2 ms)",
+                  low=0.0),
     ParameterSpec("status_period", 0.05, "tau between status messages", low=0.0),
     ParameterSpec("clock_decimation", 10, "publish /clock every N samples", low=1, high=10000),
     ParameterSpec("wait_for_recorders", [""], "names of recorder nodes that must subscribe "
