@@ -238,31 +238,71 @@ def test_a_b10_leg_closes_its_bracket_within_the_plan_s_probe_budget():
         expected_a=[12.416699335737935])[0], period).max_probes
 
 
-def _kicks_after_a_stable_probe(residual: float) -> tuple[float, float]:
-    """The kick of a sweep's first probe and of the probe after it, when the first reads
-    a stable real mode (sigma = -0.01) that decays to ``residual`` x its start value."""
+def _kick_after_a_stable_probe(slow: tuple[float, float], fast: float = 0.0) -> float:
+    """The kick of the probe after a sweep's first, when the first records a slow real
+    mode ``slow = (amplitude, growth rate)`` plus a fast one (amplitude ``fast``, -3)."""
     sweep = PitchforkSweep(sampled_sweep_config(H, **CONFIG))
     (first,) = [e for e in sweep.start() if isinstance(e, GainsCommand)]
-    rate = np.log(residual) / (sweep.config.settle + sweep.config.dwell)
-    step = 0
+    assert first.kick_force == CONFIG["kick_force"]
+    (amplitude, rate), step = slow, 0
     while True:
         t = step * H
-        w = 1e-3 * np.exp(rate * t)
-        commands = [e for e in sweep.on_sample(step, t, w, rate * w)
+        w = amplitude * np.exp(rate * t) + fast * np.exp(-3.0 * t)
+        slope = rate * amplitude * np.exp(rate * t) - 3.0 * fast * np.exp(-3.0 * t)
+        commands = [e for e in sweep.on_sample(step, t, w, slope)
                     if isinstance(e, GainsCommand)]
         if commands:
-            return first.kick_force, commands[-1].kick_force
+            return commands[-1].kick_force
         step += 1
 
 
 def test_a_probe_after_a_stable_one_starts_from_its_residual_or_kicks_its_way():
-    """Near the divergence the critical mode barely decays: while it holds half the last
-    kick's peak, the next probe runs on it unkicked; below that, the kick goes the
-    residual's way (a kick against it could cancel it)."""
-    first, after_slow_decay = _kicks_after_a_stable_probe(0.8)
-    assert first == CONFIG["kick_force"] and after_slow_decay == 0.0
-    _, after_fast_decay = _kicks_after_a_stable_probe(0.2)
-    assert after_fast_decay == CONFIG["kick_force"]  # w > 0: the residual's sign
+    """Past the split of the pair the critical mode barely decays: while the panel keeps
+    half the last kick's peak of it, the next probe runs on it unkicked; below that the
+    kick goes the residual's way (a kick against it could cancel it); before the split
+    (the pair's damping, ~-0.5, leaves less than half) the plain kick."""
+    kick = CONFIG["kick_force"]
+    assert _kick_after_a_stable_probe((1e-3, -0.01)) == 0.0
+    assert _kick_after_a_stable_probe((-2e-4, -0.01), fast=1e-3) == -kick
+    assert _kick_after_a_stable_probe((-1e-3, -0.5)) == kick
+
+
+@pytest.mark.parametrize("damage", [
+    ((0.9593896554630288, 0.2032637459651343),),
+    ((0.6958627745395167, 0.12115626657293994), (0.8979847892896552, 0.1931539429449357))],
+    ids=["scenario-3", "scenario-68"])
+def test_a_critical_mode_with_little_of_the_energy_is_judged_or_measured_again(damage):
+    """Seed-1616 map campaign, the plan's first two entries (station 0.1, b = -10, 10;
+    h = 0.001): a kick on the panel's residual left the critical mode 0.06 % of a probe's
+    energy in scenario 3 (-0.016 +- 0.027: unsure) and 0.3 % in scenario 68 (+0.39 +-
+    0.004; the residual was a probe's before the split). Judged by its fast partner
+    (-1.05, -1.43) the probe was stable past a*, and the b = 10 point fell 0.06 % and
+    1.1 % off. Now an unsure probe is measured again with the kick reversed, a sure weak
+    growing mode is judged, and a probe before the split gets the plain kick."""
+    from bifmorph_nodes.core.interrogation.plan import (
+        PlanRunner,
+        StationBoundaryFound,
+        leg_config,
+        plan_legs,
+    )
+    from bifmorph_nodes.core.interrogation.run import run_plan
+    from bifmorph_nodes.core.models.stations import station_plant
+    from bifmorph_nodes.tools.campaign.spec import Damage
+
+    period = 0.001
+    params = PanelParameters(damage=tuple(
+        Damage(location=x, width_sections=1, level=level).region(80) for x, level in damage))
+    plan = PlanRunner(plan_legs(stations=[0.1, 0.1], b_values=[-10.0, 10.0],
+                                kinds=["pitchfork"], tolerances=[0.001, 0.0005],
+                                expected_a=[363.0856073929038, 170.82382721691542]),
+                      lambda leg: leg_config(leg, period))
+    simulation = SampledLoopSimulation(PanelModel(params), FeedbackLaw(0.0, 0.0), period,
+                                       enabled=False)
+    events = run_plan(plan, simulation, max_time=600.0)
+    (found,) = [e for e in events if isinstance(e, StationBoundaryFound) and e.point.b == 10]
+    exact = pitchfork_point(station_plant(params, 0.1), 10.0,
+                            SampledLoop(period, hold="integrator")).a
+    assert abs(found.point.a / exact - 1) <= 2.5e-4  # measured 1.3e-6 and 2.5e-6
 
 
 def test_a_probe_just_past_the_divergence_reads_the_critical_mode_not_its_partner():

@@ -16,9 +16,8 @@ the same configuration, events and interface:
    of the onset at x = 1/4) the critical mode still oscillates: no real mode,
    a stable probe. A first probe already unstable (a damage moved the divergence
    below ``a_start``) steps back by ``a_step`` after a recovery until a probe is
-   stable (never past ``a = 0``). A probe that follows a stable one starts from its
-   residual (:data:`RESIDUAL_FRACTION`): no kick when the critical mode is still there,
-   else a kick in the residual's direction.
+   stable (never past ``a = 0``). A probe that follows a stable one near the onset
+   starts from its residual, the critical mode (:data:`RESIDUAL_FRACTION`).
 2. *bisecting*: regula falsi on the real growth rate between the last stable
    and the first unstable probe (bisection while the stable end has no real
    mode), until the bracket is narrower than ``tolerance`` of ``|a|``. The
@@ -76,18 +75,24 @@ from .safeguards import illinois_root
 #: Kind of the boundary points this sweep locates.
 KIND_PITCHFORK = "pitchfork"
 #: Real modes that carry less than this share of a probe's slow signal are not
-#: judged (a trace of the fast partner mode, or round-off).
+#: judged (a trace of the fast partner mode, or round-off), unless the sign of their
+#: growth rate is sure (:data:`DECISIVE_SIGMAS`): a resolved growing mode is an
+#: instability however little of the window it fills. A weak mode of unsure sign that
+#: grows faster than a stable probe's judged one makes the probe *ambiguous*: it is
+#: measured again once, with the kick reversed. Measured, seed-1616 map campaign: a kick
+#: on the panel's residual cancelled the critical mode (+0.016 +- 0.003, +0.39 +- 0.004,
+#: -0.016 +- 0.027) to 0.06-0.3 % of the energy; the probe read its fast partner (-1.05)
+#: and was called stable 0.1-1 % past the divergence, and those points became false
+#: damages.
 MIN_REAL_ENERGY = 0.01
 #: Growth rate errors that make a probe's sign certain (normal quantile).
 DECISIVE_SIGMAS = 3.0
-#: A probe that follows a stable one is not kicked while ``|w|`` is at least this share
-#: of the last kicked probe's peak: near the onset the critical mode barely decays, so
-#: the residual already is that mode. A kick on it can cancel it and excite the fast
-#: partner (sigma ~ -1.05) instead. Measured, seed-1616 map campaign: the critical mode
-#: (+0.016) kept 0.27 % of a probe's energy, was judged a trace and the probe, 0.1 %
-#: past the divergence, stable: the point fell 0.13-1.3 % off in 6 of 120 scenarios, and
-#: became false damages. Kicked the residual's way, the same mode keeps its amplitude
-#: instead of losing it.
+#: A probe that follows a stable one whose real mode kept at least this share of its
+#: amplitude over the probe (past the split of the pair: the critical mode, nearly
+#: undamped near the onset) starts from that residual: no kick while ``|w|`` holds this
+#: share of the last kicked probe's peak, else a kick the residual's way, never against
+#: it (which can cancel it). Before the split the pair decays at its damping (~-0.5:
+#: 0.45 of its amplitude left) and the residual is no guide: plain kick.
 RESIDUAL_FRACTION = 0.5
 #: Time |w| must stay below ``rest_amplitude`` to count as rest (tau): two periods of
 #: the free panel's first mode (omega = 7.9 at x = 1/4, a = 0), so a zero crossing of
@@ -100,6 +105,11 @@ REST_WINDOW = 1.6
 #: confirmation's rule for its cycle's peaks).
 JUMP_SETTLE_FRACTION = 0.02
 SETTLE_BLOCKS = 4
+
+
+def _rate_error(mode) -> float:
+    """A fitted mode's growth rate error with the model-error floor."""
+    return math.hypot(mode.growth_rate_error, GROWTH_RATE_ERROR_FLOOR)
 
 
 def subcritical_design(config: SweepConfig, names: tuple[str, str] = ("beta", "gamma")) -> bool:
@@ -137,13 +147,15 @@ def subcritical_design(config: SweepConfig, names: tuple[str, str] = ("beta", "g
 @dataclass(frozen=True)
 class RealProbe:
     """One dwell probe: its ``a``, the largest real growth rate (None: no real mode), its
-    error, whether the probe was unstable and the peak ``|w|`` of its record."""
+    error, whether the probe was unstable, the peak ``|w|`` of its record and whether it
+    was ambiguous (:data:`MIN_REAL_ENERGY`)."""
 
     a: float
     growth_rate: float | None
     error: float
     unstable: bool
     peak: float
+    ambiguous: bool = False
 
 
 class PitchforkSweep(StatusMixin):
@@ -187,7 +199,8 @@ class PitchforkSweep(StatusMixin):
         self._enabled = False  # whether the last command closed the loop
         self._displacement = 0.0  # the last sample's w
         self._kick_peak: float | None = None  # peak |w| of this b's last kicked probe
-        self._kicked = False  # whether the current probe was kicked
+        self._kick = 0.0  # the current probe's kick force
+        self._repeated = False  # whether the current probe measures an ambiguous one again
         # subcritical confirmation: stage ('jump', 'hysteresis'), its start, the |w| blocks
         # [(min, max)] and the open one [start, min, max], the settled jump
         self._stage = ""
@@ -260,19 +273,30 @@ class PitchforkSweep(StatusMixin):
 
     # -- probes ------------------------------------------------------------------------
 
-    def _begin_probe(self, a: float, events: list[Event]) -> None:
-        """Close the loop at ``a``: kicked, or on the residual of a stable probe before
-        (:data:`RESIDUAL_FRACTION`)."""
-        c = self.config
-        w = self._displacement
-        chained = self._enabled and self._kick_peak is not None
-        if chained and abs(w) >= RESIDUAL_FRACTION * self._kick_peak:
-            kick = 0.0
-        else:
-            kick = math.copysign(c.kick_force, w) if chained and w != 0.0 else c.kick_force
-        self._kicked = kick != 0.0
+    def _begin_probe(self, a: float, events: list[Event], kick: float | None = None) -> None:
+        """Close the loop at ``a`` with ``kick`` (default: :meth:`_next_kick`)."""
+        self._kick = self._next_kick() if kick is None else kick
         self._a, self._record, self._probe_start = a, [], None
-        events.append(self._command(a, kick))
+        events.append(self._command(a, self._kick))
+
+    def _next_kick(self) -> float:
+        """The configured kick, or on the residual of a stable probe before none, or one
+        the residual's way (:data:`RESIDUAL_FRACTION`)."""
+        c, w = self.config, self._displacement
+        if not self._holds_critical_mode():
+            return c.kick_force
+        if abs(w) >= RESIDUAL_FRACTION * self._kick_peak:
+            return 0.0
+        return math.copysign(c.kick_force, w)
+
+    def _holds_critical_mode(self) -> bool:
+        """Whether the panel carries the last probe's slow real mode: the loop stayed
+        closed after a stable probe whose mode kept RESIDUAL_FRACTION of its amplitude."""
+        if not (self._enabled and self._probes and self._kick_peak is not None):
+            return False
+        last, c = self._probes[-1], self.config
+        return not last.unstable and last.growth_rate is not None and \
+            last.growth_rate * (c.settle + c.dwell) >= math.log(RESIDUAL_FRACTION)
 
     def _command(self, a: float, kick_force: float = 0.0) -> GainsCommand:
         """Close the loop at ``a`` (with a kick if ``kick_force``)."""
@@ -284,21 +308,32 @@ class PitchforkSweep(StatusMixin):
     def _measure(self) -> RealProbe:
         data = np.array(self._record)
         peak = float(np.abs(data[:, 1]).max())
-        if self._kicked:
+        if self._kick:
             self._kick_peak = peak
         if peak >= self.config.jump_amplitude:  # diverged during the dwell: unstable
             return RealProbe(self._a, None, math.inf, True, peak)
-        modes = [m for m in estimate_modes(data[:, 0], data[:, 1:], count=2, real=True,
-                                           bootstrap=BOOTSTRAP_REPLICATES)
-                 if m.energy_fraction >= MIN_REAL_ENERGY]
-        if not modes:  # the critical mode still oscillates: the stable side
+        fitted = estimate_modes(data[:, 0], data[:, 1:], count=2, real=True,
+                                bootstrap=BOOTSTRAP_REPLICATES)  # fastest growing first
+        judged = [m for m in fitted if m.energy_fraction >= MIN_REAL_ENERGY or
+                  abs(m.growth_rate) >= DECISIVE_SIGMAS * _rate_error(m)]
+        if not judged:  # the critical mode still oscillates: the stable side
             return RealProbe(self._a, None, 0.0, False, peak)
-        top = modes[0]
-        error = math.hypot(top.growth_rate_error, GROWTH_RATE_ERROR_FLOOR)
-        return RealProbe(self._a, top.growth_rate, error, top.growth_rate > 0, peak)
+        top = judged[0]
+        unstable = top.growth_rate > 0
+        ambiguous = not unstable and fitted[0] is not top
+        return RealProbe(self._a, top.growth_rate, _rate_error(top), unstable, peak, ambiguous)
 
     def _on_probe(self, probe: RealProbe, events: list[Event]) -> None:
         c = self.config
+        if probe.ambiguous and not self._repeated:
+            self._repeated = True
+            events.append(Progress(f"b={self._b:g}: a={probe.a:.6g}: a weak real mode of "
+                                   f"unsure sign grows faster than the judged one "
+                                   f"(sigma = {probe.growth_rate:.4g}); measuring again with "
+                                   f"the kick reversed"))
+            self._begin_probe(probe.a, events, kick=-(self._kick or c.kick_force))
+            return
+        self._repeated = False
         self._probes.append(probe)
         rate = "no real mode" if probe.growth_rate is None else f"sigma = {probe.growth_rate:.4g}"
         events.append(Progress(f"b={self._b:g}: a={probe.a:.6g}: {rate}"
