@@ -29,10 +29,19 @@ from bifmorph_nodes.core.interrogation import (
     sampled_sweep_config,
 )
 from bifmorph_nodes.core.interrogation.pitchfork import PitchforkSweep
+from bifmorph_nodes.core.interrogation.plan import (
+    PlanRunner,
+    StationBoundaryFound,
+    leg_config,
+    plan_legs,
+)
+from bifmorph_nodes.core.interrogation.run import run_plan
 from bifmorph_nodes.core.loop.feedback import FeedbackLaw
 from bifmorph_nodes.core.loop.simulation import SampledLoopSimulation
 from bifmorph_nodes.core.models.panel import PanelModel, PanelParameters
+from bifmorph_nodes.core.models.stations import station_plant
 from bifmorph_nodes.core.validation import ParameterError
+from bifmorph_nodes.tools.campaign.spec import Damage
 
 H = 0.0005
 STATION = 0.25
@@ -42,6 +51,26 @@ PANEL = PanelModel(PanelParameters(sensor_location=STATION, actuator_location=ST
 CONFIG = dict(b_values=(0.0,), a_start=20.0, a_step=4.0, ramp_step=0.466, beta=0.0,
               gamma=0.0, kick_force=0.02)
 TOLERANCE = SweepConfig().tolerance
+#: The map campaigns' control period.
+PLAN_PERIOD = 0.001
+
+
+def plan_point(damage, station: float, b: float, **plan):
+    """Run a pitchfork plan (``plan``: :func:`plan_legs`' lists) at h = 0.001 on the panel
+    with ``damage`` (``(x, level)`` pairs, one section each); returns its point at
+    ``station`` and ``b`` and that station's exact divergence there."""
+    params = PanelParameters(damage=tuple(
+        Damage(location=x, width_sections=1, level=level).region(80) for x, level in damage))
+    runner = PlanRunner(plan_legs(kinds=["pitchfork"], **plan),
+                        lambda leg: leg_config(leg, PLAN_PERIOD))
+    simulation = SampledLoopSimulation(PanelModel(params), FeedbackLaw(0.0, 0.0), PLAN_PERIOD,
+                                       enabled=False)
+    events = run_plan(runner, simulation, max_time=600.0)
+    (point,) = [e.point for e in events if isinstance(e, StationBoundaryFound)
+                and e.station == station and e.point.b == b]
+    exact = pitchfork_point(station_plant(params, station), b,
+                            SampledLoop(PLAN_PERIOD, hold="integrator")).a
+    return point, exact
 
 
 @pytest.fixture(scope="module")
@@ -203,39 +232,18 @@ def test_a_b10_leg_closes_its_bracket_within_the_plan_s_probe_budget():
     """Seed-1515 map campaign, scenario 47 (h = 0.001; 19.4 % at x = 0.251 and 16.6 % at
     0.752, one section each): the station-0.3, b = 10 leg (tolerance 2.5e-4) crept from one
     side and ended "bracket still 0.00876 wide after 32 probes". Illinois closes it."""
-    from bifmorph_nodes.core.interrogation.plan import (
-        PlanRunner,
-        StationBoundaryFound,
-        leg_config,
-        plan_legs,
-    )
-    from bifmorph_nodes.core.interrogation.run import run_plan
-    from bifmorph_nodes.core.models.stations import station_plant
-    from bifmorph_nodes.tools.campaign.spec import Damage
-
-    period = 0.001
-    params = PanelParameters(damage=tuple(
-        Damage(location=x, width_sections=1, level=level).region(80)
-        for x, level in ((0.2510702596137466, 0.19361614030392027),
-                         (0.7516805875858051, 0.1659449312127491))))
     # the plan's first three entries: the 0.3 leg starts where the 0.1 legs left the panel
-    plan = PlanRunner(plan_legs(stations=[0.1, 0.1, 0.3], b_values=[-10.0, 10.0, 10.0],
-                                kinds=["pitchfork"], tolerances=[0.001, 0.0005, 2.5e-4],
-                                expected_a=[363.0856073929038, 170.82382721691542,
-                                            12.416699335737935]),
-                      lambda leg: leg_config(leg, period))
-    simulation = SampledLoopSimulation(PanelModel(params), FeedbackLaw(0.0, 0.0), period,
-                                       enabled=False)
-    events = run_plan(plan, simulation, max_time=600.0)
-    (found,) = [e for e in events if isinstance(e, StationBoundaryFound) and e.station == 0.3]
-    exact = pitchfork_point(station_plant(params, 0.3), 10.0,
-                            SampledLoop(period, hold="integrator")).a
+    point, exact = plan_point(
+        ((0.2510702596137466, 0.19361614030392027), (0.7516805875858051, 0.1659449312127491)),
+        0.3, 10.0, stations=[0.1, 0.1, 0.3], b_values=[-10.0, 10.0, 10.0],
+        tolerances=[0.001, 0.0005, 2.5e-4],
+        expected_a=[363.0856073929038, 170.82382721691542, 12.416699335737935])
     # within the leg's tolerance of the sampled loop's divergence (its bracket lies
     # 1.2e-4 of a* past it: pitchfork brackets that miss the prediction are still open)
-    assert abs(found.point.a / exact - 1) <= 2.5e-4
-    assert found.point.probes <= leg_config(plan_legs(
+    assert abs(point.a / exact - 1) <= 2.5e-4
+    assert point.probes <= leg_config(plan_legs(
         stations=[0.3], b_values=[10.0], kinds=["pitchfork"], tolerances=[2.5e-4],
-        expected_a=[12.416699335737935])[0], period).max_probes
+        expected_a=[12.416699335737935])[0], PLAN_PERIOD).max_probes
 
 
 def _kick_after_a_stable_probe(slow: tuple[float, float], fast: float = 0.0) -> float:
@@ -279,30 +287,10 @@ def test_a_critical_mode_with_little_of_the_energy_is_judged_or_measured_again(d
     (-1.05, -1.43) the probe was stable past a*, and the b = 10 point fell 0.06 % and
     1.1 % off. Now an unsure probe is measured again with the kick reversed, a sure weak
     growing mode is judged, and a probe before the split gets the plain kick."""
-    from bifmorph_nodes.core.interrogation.plan import (
-        PlanRunner,
-        StationBoundaryFound,
-        leg_config,
-        plan_legs,
-    )
-    from bifmorph_nodes.core.interrogation.run import run_plan
-    from bifmorph_nodes.core.models.stations import station_plant
-    from bifmorph_nodes.tools.campaign.spec import Damage
-
-    period = 0.001
-    params = PanelParameters(damage=tuple(
-        Damage(location=x, width_sections=1, level=level).region(80) for x, level in damage))
-    plan = PlanRunner(plan_legs(stations=[0.1, 0.1], b_values=[-10.0, 10.0],
-                                kinds=["pitchfork"], tolerances=[0.001, 0.0005],
-                                expected_a=[363.0856073929038, 170.82382721691542]),
-                      lambda leg: leg_config(leg, period))
-    simulation = SampledLoopSimulation(PanelModel(params), FeedbackLaw(0.0, 0.0), period,
-                                       enabled=False)
-    events = run_plan(plan, simulation, max_time=600.0)
-    (found,) = [e for e in events if isinstance(e, StationBoundaryFound) and e.point.b == 10]
-    exact = pitchfork_point(station_plant(params, 0.1), 10.0,
-                            SampledLoop(period, hold="integrator")).a
-    assert abs(found.point.a / exact - 1) <= 2.5e-4  # measured 1.3e-6 and 2.5e-6
+    point, exact = plan_point(damage, 0.1, 10.0, stations=[0.1, 0.1], b_values=[-10.0, 10.0],
+                              tolerances=[0.001, 0.0005],
+                              expected_a=[363.0856073929038, 170.82382721691542])
+    assert abs(point.a / exact - 1) <= 2.5e-4  # measured 1.3e-6 and 2.5e-6
 
 
 def test_a_probe_just_past_the_divergence_reads_the_critical_mode_not_its_partner():
@@ -310,27 +298,8 @@ def test_a_probe_just_past_the_divergence_reads_the_critical_mode_not_its_partne
     station-0.35, b = 10 leg, a kick on the residual of a stable probe cancelled the
     critical mode (+0.016 at 0.1 % past a*) to 0.27 % of the energy; the probe read its
     partner (-1.05), stable, and the point fell 0.13 % past a* (the leg's tolerance 0.1 %)."""
-    from bifmorph_nodes.core.interrogation.plan import (
-        PlanRunner,
-        StationBoundaryFound,
-        leg_config,
-        plan_legs,
-    )
-    from bifmorph_nodes.core.interrogation.run import run_plan
-    from bifmorph_nodes.core.models.stations import station_plant
-    from bifmorph_nodes.tools.campaign.spec import Damage
-
-    period, station, b = 0.001, 0.35, 10.0
-    params = PanelParameters(damage=(Damage(location=0.9593896554630288, width_sections=1,
-                                            level=0.2032637459651343).region(80),))
-    plan = PlanRunner(plan_legs(stations=[station], b_values=[b], kinds=["pitchfork"],
-                                tolerances=[0.001], expected_a=[10.417065842630604]),
-                      lambda leg: leg_config(leg, period))
-    simulation = SampledLoopSimulation(PanelModel(params), FeedbackLaw(0.0, 0.0), period,
-                                       enabled=False)
-    events = run_plan(plan, simulation, max_time=600.0)
-    (found,) = [e for e in events if isinstance(e, StationBoundaryFound)]
-    exact = pitchfork_point(station_plant(params, station), b,
-                            SampledLoop(period, hold="integrator")).a
+    point, exact = plan_point(((0.9593896554630288, 0.2032637459651343),), 0.35, 10.0,
+                              stations=[0.35], b_values=[10.0], tolerances=[0.001],
+                              expected_a=[10.417065842630604])
     # the interpolated zero, well inside the leg's tolerance (measured 7e-6)
-    assert abs(found.point.a / exact - 1) <= 2.5e-4
+    assert abs(point.a / exact - 1) <= 2.5e-4
