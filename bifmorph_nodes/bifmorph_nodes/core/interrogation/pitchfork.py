@@ -17,7 +17,9 @@ the same configuration, events and interface:
    a stable probe. A first probe already unstable (a damage moved the divergence
    below ``a_start``) steps back by ``a_step`` after a recovery until a probe is
    stable (never past ``a = 0``). A probe that follows a stable one near the onset
-   starts from its residual, the critical mode (:data:`RESIDUAL_FRACTION`).
+   starts from its residual, the critical mode (:data:`RESIDUAL_FRACTION`); a probe
+   whose fastest real mode is too weak to judge is measured again once, with the kick
+   reversed (:data:`MIN_REAL_ENERGY`).
 2. *bisecting*: regula falsi on the real growth rate between the last stable
    and the first unstable probe (bisection while the stable end has no real
    mode), until the bracket is narrower than ``tolerance`` of ``|a|``. The
