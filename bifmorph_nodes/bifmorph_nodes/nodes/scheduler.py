@@ -59,7 +59,8 @@ from ..core.interrogation import (
     Progress,
     SweepConfig,
 )
-from ..core.interrogation.pitchfork import KIND_PITCHFORK, subcritical_design
+from ..core.interrogation.pitchfork import KIND_PITCHFORK
+from ..core.interrogation.pitchfork_jump import subcritical_design
 from ..core.interrogation.plan import (
     KIND_HOPF,
     MOVING,

@@ -28,20 +28,12 @@ the same configuration, events and interface:
 4. *recovering*: after an unstable probe and after the point, the feedback
    is cut until ``|w|`` stayed below ``rest_amplitude`` for :data:`REST_WINDOW`.
 
-Designs (:func:`subcritical_design`; ``f = a w + beta w^3 - gamma w^5``, Section
-2.1's ``beta x^3 - gamma x^5``): ``beta = gamma = 0`` is the supercritical
-(linear) design above. A cubic of the sign of ``a_step`` destabilizes like the
-linear feedback (at the divergence, swept to larger ``a``: ``beta > 0``), so the
-pitchfork is subcritical (past :func:`..analysis.pitchfork_criticality.subcritical_pitchfork_law`'s
-neutral gain) and the state jumps at the onset to the bifurcated static
-equilibrium ``|w| ~ sqrt(beta / gamma)``, which ``gamma > 0`` bounds. With it,
-once the bracket is narrow, *confirming* kicks the panel ``confirm_offset``
-past the bracket and waits (``confirm_duration``) until ``|w|`` settles well
-away from 0 (:data:`SETTLE_BLOCKS` blocks above ``jump_amplitude`` and within
-:data:`JUMP_SETTLE_FRACTION`); then moves ``a`` back to the bracket's stable
-end, short of the onset: on the subcritical branch the panel stays jumped (the
-hysteresis), and its settled ``|w|`` there is the point's ``amplitude`` (the
-post-bifurcation equilibrium at the onset). A panel that does not jump, or
+The subcritical design (:func:`.pitchfork_jump.subcritical_design`: ``beta w^3 -
+gamma w^5`` of the sign of ``a_step``) makes the state jump at the onset to the
+bifurcated static equilibrium; once the bracket is narrow, *confirming* kicks
+the panel ``confirm_offset`` past the bracket, waits for the jump, then moves
+``a`` back to the bracket's stable end to see the hysteresis
+(:class:`.pitchfork_jump.JumpConfirmation`). A panel that does not jump, or
 falls back, gives an unconfirmed point that is not subcritical. Recovery
 (``recovery = 'fold'``): ``a`` moves ``recovery_margin`` of ``|a|`` short of
 the onset, past the fold where only the undeflected panel is stable, and the
@@ -70,6 +62,12 @@ from .events import (
     Progress,
     StatusMixin,
     SweepStatus,
+)
+from .pitchfork_jump import (
+    STAGE_HYSTERESIS,
+    STAGE_JUMP,
+    JumpConfirmation,
+    subcritical_design,
 )
 from .probing import normal_cdf
 from .safeguards import illinois_root
@@ -101,49 +99,11 @@ RESIDUAL_FRACTION = 0.5
 #: a ringing panel is not taken for rest (measured: with 0.05 the next probe started
 #: on a deflected panel and read 57.30, short of a* = 57.445, as diverging).
 REST_WINDOW = 1.6
-#: The jumped state is settled when ``|w|`` over the last SETTLE_BLOCKS blocks (together
-#: :data:`REST_WINDOW`, so the ringing around the equilibrium is not taken for it) stays
-#: above ``jump_amplitude`` and within this fraction of its largest value (the flutter
-#: confirmation's rule for its cycle's peaks).
-JUMP_SETTLE_FRACTION = 0.02
-SETTLE_BLOCKS = 4
 
 
 def _rate_error(mode) -> float:
     """A fitted mode's growth rate error with the model-error floor."""
     return math.hypot(mode.growth_rate_error, GROWTH_RATE_ERROR_FLOOR)
-
-
-def subcritical_design(config: SweepConfig, names: tuple[str, str] = ("beta", "gamma")) -> bool:
-    """True for the subcritical pitchfork design of ``config``, False for the linear one.
-
-    Parameters
-    ----------
-    config : SweepConfig
-    names : (str, str)
-        What the errors call ``beta`` and ``gamma`` (e.g. a node's parameter names).
-
-    Raises
-    ------
-    ParameterError
-        Naming ``beta`` or ``gamma`` when ``config`` is neither design (module notes).
-    """
-    beta, gamma = config.beta, config.gamma
-    beta_name, gamma_name = names
-    if beta == 0.0 and gamma == 0.0:
-        return False
-    if beta * config.direction <= 0.0:
-        raise ParameterError(
-            f"{beta_name} must be 0 (the linear, supercritical pitchfork design, with "
-            f"{gamma_name} 0) or of the sign of a_step ({config.a_step:g}: a cubic that "
-            f"destabilizes like the linear feedback, the subcritical design beta w^3 - "
-            f"gamma w^5), got {beta_name} = {beta:g}")
-    if not gamma > 0.0:
-        raise ParameterError(
-            f"{gamma_name} must be > 0 with the subcritical pitchfork design ({beta_name} = "
-            f"{beta:g}): the quintic bounds the jump at |w| ~ sqrt(beta / gamma), got "
-            f"{gamma_name} = {gamma:g}")
-    return True
 
 
 @dataclass(frozen=True)
@@ -203,13 +163,8 @@ class PitchforkSweep(StatusMixin):
         self._kick_peak: float | None = None  # peak |w| of this b's last kicked probe
         self._kick = 0.0  # the current probe's kick force
         self._repeated = False  # whether the current probe measures an ambiguous one again
-        # subcritical confirmation: stage ('jump', 'hysteresis'), its start, the |w| blocks
-        # [(min, max)] and the open one [start, min, max], the settled jump
-        self._stage = ""
-        self._stage_start = 0.0
-        self._blocks: list[tuple[float, float]] = []
-        self._block: list[float] | None = None
-        self._jumped: float | None = None
+        self._jump = JumpConfirmation(config, REST_WINDOW)  # the subcritical confirmation
+        self._jumped: float | None = None  # the settled |w| of the jump
 
     # -- control ---------------------------------------------------------------------
 
@@ -407,64 +362,32 @@ class PitchforkSweep(StatusMixin):
                     f"waiting for the jump", events)
         events.append(self._command(a, c.kick_force * c.confirm_kick_scale))
         self._jumped = None
-        self._begin_stage("jump")
-
-    def _begin_stage(self, stage: str) -> None:
-        self._stage, self._stage_start = stage, self._time
-        self._blocks, self._block = [], None
+        self._jump.begin(STAGE_JUMP, self._time)
 
     def _confirm(self, w: float, events: list[Event]) -> None:
-        c = self.config
-        elapsed = self._time - self._stage_start
-        if elapsed < c.settle:
+        verdict = self._jump.feed(self._time, w)
+        if verdict is None:
             return
-        size = abs(w)
-        block = self._block
-        if block is None:
-            self._block = [self._time, size, size]
-            return
-        block[1], block[2] = min(block[1], size), max(block[2], size)
-        if self._time - block[0] >= REST_WINDOW / SETTLE_BLOCKS:
-            self._blocks.append((block[1], block[2]))
-            self._block = None
-            self._judge(events)
-        elif elapsed >= c.confirm_duration:
-            self._judge(events, timed_out=True)
-
-    def _settled(self) -> float | None:
-        """The settled ``|w|`` of the last blocks (the middle of their range), or None."""
-        blocks = self._blocks[-SETTLE_BLOCKS:]
-        if len(blocks) < SETTLE_BLOCKS:
-            return None
-        low, high = min(b[0] for b in blocks), max(b[1] for b in blocks)
-        if low >= self.config.jump_amplitude and high - low <= JUMP_SETTLE_FRACTION * high:
-            return 0.5 * (low + high)
-        return None
-
-    def _judge(self, events: list[Event], timed_out: bool = False) -> None:
-        c = self.config
-        settled = self._settled()
-        largest = max((b[1] for b in self._blocks), default=0.0)
-        if self._stage == "jump":
-            if settled is not None:
-                self._jumped = settled
-                events.append(Progress(f"b={self._b:g}: jumped to |w| = {settled:.4g} at "
-                                       f"a={self._a:.6g}; back to a={self._lower.a:.6g}, "
-                                       f"short of the onset (hysteresis)"))
-                events.append(self._command(self._lower.a))
-                self._begin_stage("hysteresis")
-            elif timed_out or self._time - self._stage_start >= c.confirm_duration:
+        if verdict.stage == STAGE_JUMP:
+            if verdict.settled is None:
                 events.append(Progress(f"b={self._b:g}: no settled jump within "
-                                       f"{c.confirm_duration:g} time units past the bracket"))
-                self._found(largest, False, False, events)
-            return
-        fell_back = self._blocks and self._blocks[-1][1] < c.jump_amplitude
-        if settled is not None:
-            self._found(settled, True, True, events)
-        elif fell_back or timed_out or self._time - self._stage_start >= c.confirm_duration:
+                                       f"{self.config.confirm_duration:g} time units past "
+                                       f"the bracket"))
+                self._found(verdict.largest, False, False, events)
+                return
+            self._jumped = verdict.settled
+            events.append(Progress(f"b={self._b:g}: jumped to |w| = {verdict.settled:.4g} at "
+                                   f"a={self._a:.6g}; back to a={self._lower.a:.6g}, "
+                                   f"short of the onset (hysteresis)"))
+            events.append(self._command(self._lower.a))
+            self._jump.begin(STAGE_HYSTERESIS, self._time)
+        elif verdict.settled is not None:
+            self._found(verdict.settled, True, True, events)
+        else:
             events.append(Progress(
-                f"b={self._b:g}: the jumped panel {'fell back' if fell_back else 'did not settle'}"
-                f" at a={self._a:.6g}, short of the onset: no hysteresis"))
+                f"b={self._b:g}: the jumped panel "
+                f"{'fell back' if verdict.fell_back else 'did not settle'} at a={self._a:.6g}, "
+                f"short of the onset: no hysteresis"))
             self._found(self._jumped, False, False, events)
 
     def _found(self, amplitude: float, subcritical: bool, confirmed: bool | None,

@@ -200,7 +200,7 @@ def leg_config(leg: Leg, period: float, *, kick_duration: float = DEFAULT_KICK_D
         A pitchfork leg's nonlinear design: 0, 0 sweeps it with linear feedback (the
         supercritical design); ``beta w^3 - gamma w^5`` with ``beta`` of the sign of
         ``pitchfork_a_step`` and ``gamma > 0`` is the subcritical one
-        (:func:`.pitchfork.subcritical_design`).
+        (:func:`.pitchfork_jump.subcritical_design`).
     **fields
         Other :class:`.config.SweepConfig` fields (the configured sweep); a leg's
         kind, expected ``a*`` (:func:`expected_approach`, at least
