@@ -303,3 +303,20 @@ def test_a_probe_just_past_the_divergence_reads_the_critical_mode_not_its_partne
                               expected_a=[10.417065842630604])
     # the interpolated zero, well inside the leg's tolerance (measured 7e-6)
     assert abs(point.a / exact - 1) <= 2.5e-4
+
+
+@pytest.mark.parametrize("damage,station,b,tolerance,expected_a", [
+    (((0.3535094761074229, 0.2765749628156017),), 0.35, 10.0, 0.001, 10.417065842630604),
+    (((0.19245886849956176, 0.0889815243753669), (0.2997738791173999, 0.2244646764054683)),
+     0.3, 10.0, 2.5e-4, 12.416699335737935)], ids=["scenario-87", "scenario-83"])
+def test_a_soft_station_s_point_is_not_biased_by_the_residual_at_rest(
+        damage, station, b, tolerance, expected_a):
+    """Seed-1616 map campaign (h = 0.001): a damage on or next to the station brought its
+    divergence down to a* = 0.955 and 3.485 (planned 10.4 and 12.4). Near a* the critical
+    mode barely decays, so what the panel still carried at "rest" (|w| < 1e-3) was every
+    probe's amplitude, ~2-3e-3; on the stiffening branch that puts the growth rate's zero
+    (|w| / k)^2 past a* (k ~ 0.05): 0.26 % and 0.037 % high. A pitchfork leg's rest is
+    now |w| < 3e-4 (``PITCHFORK_REST_AMPLITUDE``)."""
+    point, exact = plan_point(damage, station, b, stations=[station], b_values=[b],
+                              tolerances=[tolerance], expected_a=[expected_a])
+    assert abs(point.a / exact - 1) <= 2.5e-4  # measured 1.0e-4 and 4.3e-5

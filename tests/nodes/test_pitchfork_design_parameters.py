@@ -1,4 +1,4 @@
-"""The scheduler node's per-leg pitchfork design (pitchfork_beta, pitchfork_gamma).
+"""The scheduler node's per-leg pitchfork design (pitchfork_beta, pitchfork_gamma) and rest.
 
 No ROS graph: the node's configuration functions. Default 0, 0: the linear
 (supercritical) design; the subcritical design of the divergence at x = 1/4
@@ -50,3 +50,17 @@ def test_the_subcritical_design_reaches_the_pitchfork_leg():
 def test_a_design_that_is_neither_is_refused_naming_the_parameter(changes, name):
     with pytest.raises(ParameterError, match=name):
         _config(_values(**changes))
+
+
+def test_the_pitchfork_rest_amplitude_reaches_the_pitchfork_leg_only():
+    values = _values(pitchfork_rest_amplitude=2e-4)
+    assert _pitchfork_sweep(values).config.rest_amplitude == 2e-4
+    (hopf, _) = _config(values)["legs"]
+    assert leg_config(values, hopf, H).rest_amplitude == values["rest_amplitude"]
+
+
+@pytest.mark.parametrize("rest", [0.0, -1e-4, 0.05])
+def test_a_pitchfork_rest_amplitude_outside_zero_to_the_jump_is_refused_naming_it(rest):
+    with pytest.raises(ParameterError, match=r"pitchfork_rest_amplitude must lie in \(0, "
+                                             r"jump_amplitude = 0.02\), got"):
+        _config(_values(pitchfork_rest_amplitude=rest))

@@ -67,6 +67,7 @@ from ..core.interrogation.plan import (
     PITCHFORK_A_START,
     PITCHFORK_A_STEP,
     PITCHFORK_KICK_FORCE,
+    PITCHFORK_REST_AMPLITUDE,
     PlanRunner,
     StationBoundaryFound,
     StationGains,
@@ -151,6 +152,9 @@ PARAMETERS = tuple(ParameterSpec(name, default, description)
                   "the divergence"),
     ParameterSpec("pitchfork_kick_force", PITCHFORK_KICK_FORCE, "pitchfork entries: probe kick "
                   "force (nondimensional)"),
+    ParameterSpec("pitchfork_rest_amplitude", PITCHFORK_REST_AMPLITUDE, "pitchfork entries: "
+                  "|w| counted as at rest (below rest_amplitude: near a* the panel's residual "
+                  "is the next probe's amplitude, which biases the point)"),
     ParameterSpec("pitchfork_beta", 0.0, "pitchfork entries: cubic gain; 0 with "
                   "pitchfork_gamma 0: the linear (supercritical) design, of the sign of "
                   "pitchfork_a_step with pitchfork_gamma > 0: the subcritical design beta w^3 - "
@@ -182,6 +186,7 @@ def leg_config(values: dict, leg, period: float = DEFAULT_PERIOD, **changes) -> 
                            pitchfork_a_start=values["pitchfork_a_start"],
                            pitchfork_a_step=values["pitchfork_a_step"],
                            pitchfork_kick_force=values["pitchfork_kick_force"],
+                           pitchfork_rest_amplitude=values["pitchfork_rest_amplitude"],
                            pitchfork_beta=values["pitchfork_beta"],
                            pitchfork_gamma=values["pitchfork_gamma"],
                            **{**fields, **changes})
@@ -190,6 +195,10 @@ def leg_config(values: dict, leg, period: float = DEFAULT_PERIOD, **changes) -> 
 def _config(values: dict) -> dict:
     legs = configured_legs(values["b_values"], values["stations"], values["kinds"],
                            values["tolerances"], values["expected_a"])
+    rest = values["pitchfork_rest_amplitude"]
+    if not 0.0 < rest < values["jump_amplitude"]:  # else named rest_amplitude by the sweep
+        raise ParameterError(f"pitchfork_rest_amplitude must lie in (0, jump_amplitude = "
+                             f"{values['jump_amplitude']:g}), got {rest:g}")
     for leg in legs:  # every leg's sweep is valid
         config = leg_config(values, leg)
         if leg.kind == KIND_PITCHFORK:

@@ -71,6 +71,15 @@ PITCHFORK_A_STEP = 4.0
 #: 0.04 %. A kick of 0.02 (|w| ~ 1.5e-3, over 20 times the 0.1 % sensor noise) kept every
 #: bracket on a* (healthy and damaged, tolerances 1e-3 and 2.5e-4; within 2.2e-5).
 PITCHFORK_KICK_FORCE = 0.02
+#: Pitchfork entries count |w| below this as rest (the flutter sweep's 1e-3 is too
+#: much): near a* the critical mode barely decays, so what the panel still carries at
+#: "rest" is the next probe's amplitude, and on the stiffening branch a probe of
+#: amplitude |w| reads the zero of its growth rate (|w| / k)^2 past a* (k: the branch's
+#: |w| = k sqrt(a - a*), ~0.05). Measured, a damage that brought a station's a* down to
+#: 0.955 (27.7 % at x = 0.354, station 0.35, b = 10): the point was 0.26 % high at 1e-3
+#: (probes of |w| ~ 2-3e-3 whatever the kick), 0.010 % at 3e-4 (7 % more simulated
+#: time), exact at 1e-4 (26 % more); 3e-4 stays 4.7 sd of 0.1 % sensor noise (6.4e-5).
+PITCHFORK_REST_AMPLITUDE = 3e-4
 
 
 @dataclass(frozen=True)
@@ -181,6 +190,7 @@ def leg_config(leg: Leg, period: float, *, kick_duration: float = DEFAULT_KICK_D
                pitchfork_a_start: float = PITCHFORK_A_START,
                pitchfork_a_step: float = PITCHFORK_A_STEP,
                pitchfork_kick_force: float = PITCHFORK_KICK_FORCE,
+               pitchfork_rest_amplitude: float = PITCHFORK_REST_AMPLITUDE,
                pitchfork_beta: float = 0.0, pitchfork_gamma: float = 0.0,
                **fields) -> SweepConfig:
     """The sweep's configuration for one leg of a plan, on a loop of control period ``period``.
@@ -194,8 +204,9 @@ def leg_config(leg: Leg, period: float, *, kick_duration: float = DEFAULT_KICK_D
         The plant's control period ``h`` (the kick is rounded to whole samples of it).
     kick_duration : float
         As :func:`.config.sampled_sweep_config`.
-    pitchfork_a_start, pitchfork_a_step, pitchfork_kick_force : float
-        A pitchfork leg's first ``a``, its step towards the divergence and its kick.
+    pitchfork_a_start, pitchfork_a_step, pitchfork_kick_force, pitchfork_rest_amplitude : float
+        A pitchfork leg's first ``a``, its step towards the divergence, its kick and the
+        ``|w|`` that counts as rest (:data:`PITCHFORK_REST_AMPLITUDE`).
     pitchfork_beta, pitchfork_gamma : float
         A pitchfork leg's nonlinear design: 0, 0 sweeps it with linear feedback (the
         supercritical design); ``beta w^3 - gamma w^5`` with ``beta`` of the sign of
@@ -218,7 +229,7 @@ def leg_config(leg: Leg, period: float, *, kick_duration: float = DEFAULT_KICK_D
         changes.update(a_start=pitchfork_a_start, a_step=pitchfork_a_step,
                        ramp_step=math.copysign(ramp_step, pitchfork_a_step),
                        kick_force=pitchfork_kick_force, beta=pitchfork_beta,
-                       gamma=pitchfork_gamma)
+                       gamma=pitchfork_gamma, rest_amplitude=pitchfork_rest_amplitude)
     if leg.expected_a is not None:
         a_start, a_step = expected_approach(leg.expected_a)
         changes.update(a_start=a_start, a_step=a_step, ramp_step=math.copysign(ramp_step, a_step),
