@@ -18,11 +18,11 @@ from bifmorph_nodes.core.analysis.stability import SampledLoop
 from bifmorph_nodes.core.identification import BoundaryObservation
 from bifmorph_nodes.core.identification.damage_map import (
     IDENTIFIABLE_LEVEL_STD,
+    MAP_MODEL_ERROR,
     SELECTION_ALPHA,
     DamageMapper,
     synthetic_points,
 )
-from bifmorph_nodes.core.identification.panel_fit import MODEL_ERROR
 from bifmorph_nodes.core.identification.station_predictions import (
     PanelBoundaryModel,
     StationObservation,
@@ -113,7 +113,16 @@ def multiple_result(model, multiple_points):
     return DamageMapper(model).fit(multiple_points)
 
 
-def test_the_papers_multiple_case_finds_both_damages(multiple_result):
+def _chi2_at_truth(model, points, damages) -> float:
+    """The chi-square of the true panel's boundary against ``points`` (the map's sigma):
+    what the noise drew, the least a converged fit can beat."""
+    levels = model.levels_vector(damages)
+    a_true = np.array([model.predict(p.station, p.kind, p.b, levels)[0] for p in points])
+    sigma = np.hypot([p.sigma for p in points], MAP_MODEL_ERROR * np.abs(a_true))
+    return float(np.sum(((np.array([p.a for p in points]) - a_true) / sigma) ** 2))
+
+
+def test_the_papers_multiple_case_finds_both_damages(model, multiple_points, multiple_result):
     """20 % at 1/2 plus 10 % at 1/4 (the paper: 'difficult to detect' from one station)."""
     result = multiple_result
     found = {d.location: d for d in result.damages}
@@ -124,7 +133,7 @@ def test_the_papers_multiple_case_finds_both_damages(multiple_result):
     (_, chi2_0), (_, chi2_1), (_, chi2_2) = result.selection
     dof = len(DESIGN)
     assert chi2_1 > stats.chi2.ppf(1 - SELECTION_ALPHA, dof - 2)
-    assert chi2_2 <= stats.chi2.ppf(1 - SELECTION_ALPHA, dof - 4) < chi2_1 < chi2_0
+    assert chi2_2 <= _chi2_at_truth(model, multiple_points, MULTIPLE) < chi2_1 < chi2_0
 
 
 def test_the_nonlinear_refinement_makes_the_two_damage_fit_consistent(model, multiple_points,
@@ -135,12 +144,14 @@ def test_the_nonlinear_refinement_makes_the_two_damage_fit_consistent(model, mul
     a0 = np.array([h[0] for h in healthy])
     columns = [model.locations.index(x) for x in sorted(MULTIPLE)]
     sensitivities = np.array([h[1] for h in healthy])[:, columns]
-    sigma = np.hypot([p.sigma for p in multiple_points], MODEL_ERROR * np.abs(a0))
+    sigma = np.hypot([p.sigma for p in multiple_points], MAP_MODEL_ERROR * np.abs(a0))
     a = np.array([p.a for p in multiple_points])
     _, norm = optimize.nnls(sensitivities / sigma[:, None], (a - a0) / sigma)
     limit = stats.chi2.ppf(1 - SELECTION_ALPHA, len(multiple_points) - 4)
     assert norm ** 2 > 10 * limit
-    assert multiple_result.chi2 <= limit and multiple_result.fit_probability > SELECTION_ALPHA
+    # the refined fit is as good as the true panel (whose chi-square the noise decides:
+    # 24.8 for 12 points with this seed, a 1.6 % tail)
+    assert multiple_result.chi2 <= _chi2_at_truth(model, multiple_points, MULTIPLE)
 
 
 def test_false_alarms_on_a_healthy_panel_stay_at_the_selection_alpha(model):
@@ -165,7 +176,7 @@ def test_identifiability_is_the_cramer_rao_bound_of_the_points(model):
     point = synthetic_points(model, [(0.5, "hopf", 5.0)], relative_sigma=RELATIVE_SIGMA)
     result = DamageMapper(model).fit(point)
     a, gradient = model.predict(0.5, "hopf", 5.0, np.zeros(len(model.locations)))
-    sigma = math.hypot(RELATIVE_SIGMA * abs(a), MODEL_ERROR * abs(a))
+    sigma = math.hypot(RELATIVE_SIGMA * abs(a), MAP_MODEL_ERROR * abs(a))
     expected = sigma / np.abs(gradient)
     np.testing.assert_allclose(result.level_std, expected, rtol=1e-9)
     assert result.identifiable == tuple(bool(v) for v in expected <= IDENTIFIABLE_LEVEL_STD)

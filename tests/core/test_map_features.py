@@ -21,8 +21,11 @@ from bifmorph_nodes.core.identification.cycle_features import (
     FeatureModel,
     predict_features,
 )
-from bifmorph_nodes.core.identification.damage_map import DamageMapper, synthetic_points
-from bifmorph_nodes.core.identification.panel_fit import MODEL_ERROR
+from bifmorph_nodes.core.identification.damage_map import (
+    MAP_MODEL_ERROR,
+    DamageMapper,
+    synthetic_points,
+)
 from bifmorph_nodes.core.identification.station_predictions import (
     PanelBoundaryModel,
     station_observations,
@@ -101,7 +104,7 @@ def test_the_amplitude_on_the_station_node_shrinks_the_level_sd(model, points, h
     for p in points:
         a0 = model.predict(p.station, p.kind, p.b, np.zeros(len(CANDIDATES)))[0]
         gradient = model.predict(p.station, p.kind, p.b, levels)[1][j]
-        a_information += (gradient / math.hypot(p.sigma, MODEL_ERROR * abs(a0))) ** 2
+        a_information += (gradient / math.hypot(p.sigma, MAP_MODEL_ERROR * abs(a0))) ** 2
     tenth = predict_features(_station_panel({0.5: 0.1}), 0.0, loop=LOOP, a_guess=healthy.a)
     beyond = ((tenth.amplitude - healthy.amplitude)
               - healthy.amplitude_slope * (tenth.a - healthy.a)) / 0.1

@@ -100,6 +100,8 @@ def test_a_healthy_panel_maps_no_damage_every_n_points_and_bad_points_do_not_kil
     assert_rejected(probe.set_one("detector", "map_every", -1), "map_every", "-1", "0")
     assert_rejected(probe.set_one("detector", "map_max_damages", 9), "map_max_damages", "9",
                     "5")
+    for name in ("model_error", "map_model_error"):
+        assert_rejected(probe.set_one("detector", name, -1e-4), name, "-0.0001", "0")
     healthy = _messages(model, {}, seed=1, scenario="healthy")
     # a NaN point (refused by the core), a fold (not a kind the map fits), an off-panel station
     points.publish(BoundaryPoint(a=math.nan, b=0.0, a_lower=-1.0, a_upper=1.0))
@@ -135,4 +137,20 @@ def test_a_healthy_panel_maps_no_damage_every_n_points_and_bad_points_do_not_kil
     assert "control periods [0.0005, 0.001]: one damage map needs one loop" in failed.reason
     assert failed.reason in failed.summary
     assert detector.running
+    assert detector.interrupt(timeout=5.0) == 0
+
+
+def test_the_map_model_error_reaches_the_map(node_process, probe, model):
+    """The same 10 % at x = 1/4 under a model error of 50 % of |a|: a shift of ~9 % is
+    then no evidence of damage (with the default 1e-4 the first test finds it)."""
+    detector, maps, points = _start(node_process, probe, map_every=0, map_model_error=0.5)
+    status = probe.publisher(SchedulerStatus, topics.SCHEDULER_STATUS, topics.LATCHED_QOS)
+    probe.wait_for_subscribers(status)
+    status.publish(SchedulerStatus(phase=SchedulerStatus.PHASE_DONE, points_found=len(DESIGN)))
+    for msg in _messages(model, {0.25: 0.10}, seed=2, scenario="quarter"):
+        points.publish(msg)
+    assert probe.spin_until(lambda: maps, timeout=MAP_TIMEOUT), detector.log()[-3000:]
+    (unsure,) = maps
+    assert unsure.status == DamageMap.STATUS_OK
+    assert not unsure.damage_detected and not unsure.damages
     assert detector.interrupt(timeout=5.0) == 0

@@ -64,7 +64,8 @@ from ..core.identification import (
     flag_unconfirmed,
 )
 from ..core.identification.cycle_features import FeatureModel
-from ..core.identification.damage_map import MAX_DAMAGES, DamageMapper
+from ..core.identification.damage_map import MAP_MODEL_ERROR, MAX_DAMAGES, DamageMapper
+from ..core.identification.panel_fit import MODEL_ERROR
 from ..core.identification.station_predictions import PanelBoundaryModel
 from ..core.loop.controller import same_station
 from ..core.validation import BifmorphError, ParameterError
@@ -102,6 +103,12 @@ PARAMETERS = (
                   "made when the scheduler's plan is done; 0: only then", low=0, high=1000),
     ParameterSpec("map_max_damages", MAX_DAMAGES, "most simultaneous damages the damage map "
                   "fits (count); 0: healthy map only", low=0, high=5),
+    ParameterSpec("model_error", MODEL_ERROR, "relative error of the model boundary in the "
+                  "single-station fit, added in quadrature to each point's sigma (a rig sets "
+                  "its own)", low=0.0),
+    ParameterSpec("map_model_error", MAP_MODEL_ERROR, "relative error of the model boundary "
+                  "in the damage map (the plant's own integrator loop: the sweep's error "
+                  "only), added in quadrature to each point's sigma", low=0.0),
     ParameterSpec("map_features", False, "the damage map also fits the Hopf points' limit-"
                   "cycle amplitude and onset frequency where they carry information (a "
                   "settled-cycle simulation per station, b and candidate)"),
@@ -166,6 +173,7 @@ class MapJob:
     points: tuple
     observations: tuple
     features: bool = False
+    model_error: float = MAP_MODEL_ERROR
 
 
 def control_period(points: list[BoundaryPoint], product: str = "estimate") -> float:
@@ -256,7 +264,8 @@ class DetectorNode(Node):
         """The identifier of the points' loop (one control period for all of them)."""
         period = control_period(points)
         if self._identifier is None or self._identifier.loop.period != period:
-            self._identifier = PanelDamageIdentifier(self._cfg["panel"], points_loop(period))
+            self._identifier = PanelDamageIdentifier(self._cfg["panel"], points_loop(period),
+                                                     model_error=self._cfg["model_error"])
         return self._identifier
 
     def _map_if_due(self) -> None:
@@ -278,7 +287,7 @@ class DetectorNode(Node):
         points = [self._points[key] for key in self._observations]
         self._map_jobs.put(MapJob(self._cfg["panel"], self._cfg["map_max_damages"],
                                   tuple(points), tuple(self._observations.values()),
-                                  self._cfg["map_features"]))
+                                  self._cfg["map_features"], self._cfg["map_model_error"]))
 
     def _mapping_thread(self) -> None:
         """Fit the queued maps in order and publish each (or its failure)."""
@@ -291,12 +300,12 @@ class DetectorNode(Node):
             scenario, count = job.points[-1].scenario, len(job.observations)
             try:
                 key = (control_period(job.points, "damage map"), job.panel, job.max_damages,
-                       job.features)
+                       job.features, job.model_error)
                 if key != mapper_key:  # one mapper per loop and panel, kept for its caches
                     loop = points_loop(key[0])
                     model = PanelBoundaryModel(job.panel, loop)
                     mapper_key, mapper = key, DamageMapper(
-                        model, max_damages=job.max_damages,
+                        model, max_damages=job.max_damages, model_error=job.model_error,
                         features=FeatureModel(job.panel, model.locations, loop=loop)
                         if job.features else None)
                 msg = damage_map_to_msg(mapper.fit(job.observations), scenario=scenario)

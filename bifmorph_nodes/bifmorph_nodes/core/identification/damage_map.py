@@ -19,7 +19,10 @@ into one estimate over the candidate nodes:
    rejected (``chi2_K <= chi2_(n - 2K)`` quantile ``1 - alpha``); go on to
    ``K + 1`` only while it improves the fit significantly (``chi2_K -
    chi2_(K+1)`` above the ``chi2_2`` quantile) with every level above
-   ``detection_z`` standard deviations. Why a chi-square test and not AIC/BIC:
+   ``detection_z`` standard deviations. A ``K`` without a plausible support (every
+   fit needs a level past :data:`.panel_fit.MAX_REFINE_LEVEL`) is passed over, not
+   the end: two heavy neighbouring damages may need two regions where one would
+   need more than half the stiffness. Why a chi-square test and not AIC/BIC:
    the points' sigmas are known (the sweep's brackets), so the healthy fit's
    chi-square is an absolute test whose ``alpha`` bounds the false-alarm rate
    on a healthy panel, whatever the search over locations (the improvement
@@ -71,7 +74,7 @@ from ..validation import (
 )
 from .cycle_features import MAP_FEATURES, FeatureModel
 from .map_result import DamageMapResult, FoundDamage
-from .panel_fit import MAX_REFINE_LEVEL, MODEL_ERROR, SET_CONFIDENCE, TIE_CHI2
+from .panel_fit import MAX_REFINE_LEVEL, SET_CONFIDENCE, TIE_CHI2
 from .results import DETECTION_Z, LEVEL_MAX, location_ranges
 from .station_predictions import (
     PanelBoundaryModel,
@@ -84,6 +87,20 @@ from .station_predictions import (
 IDENTIFIABLE_LEVEL_STD = 0.01
 #: False-alarm rate of the selection's chi-square tests (the campaign allows 5 %).
 SELECTION_ALPHA = 0.01
+#: Relative error of the map's model boundary, added in quadrature to each point's
+#: sigma. Smaller than the single-station fit's :data:`.panel_fit.MODEL_ERROR` (5e-4),
+#: whose share for the zero-order-hold analysis against the plant's steps does not
+#: apply: the map models the plant's own integrator loop (:class:`PanelBoundaryModel`),
+#: so what is left is the sweep's own error (seed-1616 map campaign, 840 pitchfork
+#: points: median 2e-6, 99 % within 7.8e-5, the largest 1.8e-4 and 3e-4). At 5e-4 it was
+#: 8x the sigma of a point swept to 2.5e-4, and a one-damage fit to two damages kept a
+#: chi-square near 1 for 10 degrees of freedom: the test had no power to ask for the
+#: second. Measured, that campaign's points re-mapped: 5e-4 -> 1e-4 found 89.9 -> 94.1 %
+#: of the true damages, located 90.0 -> 92.2 %, levels within 0.03 82.4 -> 84.0 %, false
+#: damages 0.9 -> 0.9 %, healthy panels with one 0/37 -> 0/37 (5e-5: 95.8 %, 94.4 %,
+#: 85.7 %, false 2.6 %). A rig, further from any model, sets its own (the detector's
+#: ``map_model_error``).
+MAP_MODEL_ERROR = 1e-4
 #: Most simultaneous damages tried (the paper's multiple case has 2).
 MAX_DAMAGES = 3
 #: Supports searched exhaustively up to this count (C(7, 3) = 35 at m = 8; C(79, 2) =
@@ -137,7 +154,7 @@ class DamageMapper:
         The map's identifiability threshold (:data:`IDENTIFIABLE_LEVEL_STD`).
     model_error : float
         Relative model error added in quadrature to every point's sigma
-        (:data:`.panel_fit.MODEL_ERROR`).
+        (:data:`MAP_MODEL_ERROR`).
     features : FeatureModel, optional
         The points' post-bifurcation features as observations where they carry
         information (module notes, item 5); None: ``a`` only.
@@ -146,7 +163,7 @@ class DamageMapper:
     def __init__(self, model: PanelBoundaryModel, *, max_damages: int = MAX_DAMAGES,
                  alpha: float = SELECTION_ALPHA, detection_z: float = DETECTION_Z,
                  identifiable_level_std: float = IDENTIFIABLE_LEVEL_STD,
-                 model_error: float = MODEL_ERROR, features: FeatureModel | None = None):
+                 model_error: float = MAP_MODEL_ERROR, features: FeatureModel | None = None):
         if not (hasattr(model, "predict") and hasattr(model, "locations")):
             raise ParameterError(f"model must have predict() and locations, got {model!r}")
         self.model = model
@@ -213,8 +230,10 @@ class DamageMapper:
         n = len(self.locations)
         if math.comb(n, count) <= EXHAUSTIVE_SUPPORTS:
             return list(itertools.combinations(range(n), count))
-        grown = {tuple(sorted(f.support + (j,))) for f in previous for j in range(n)
-                 if j not in f.support}
+        # grown by as many as a passed-over K left out (usually one)
+        grown = {tuple(sorted(f.support + extra)) for f in previous
+                 for extra in itertools.combinations(
+                     [j for j in range(n) if j not in f.support], count - len(f.support))}
         return sorted(grown)
 
     def _best_of(self, count: int, previous: list[_Fit]) -> list[_Fit]:
@@ -356,7 +375,7 @@ class DamageMapper:
             fits = self._best_of(count, previous)
             if not fits:
                 stopped = f"no plausible support of {count} damage(s) (levels in (0, 0.5])"
-                break
+                continue
             selection.append((count, fits[0].chi2))
             gain = best.chi2 - fits[0].chi2
             if gain <= stats.chi2.ppf(1 - self.alpha, 2) or not self._significant(fits[0]):
