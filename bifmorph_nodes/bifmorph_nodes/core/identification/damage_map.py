@@ -92,7 +92,7 @@ SELECTION_ALPHA = 0.01
 #: whose share for the zero-order-hold analysis against the plant's steps does not
 #: apply: the map models the plant's own integrator loop (:class:`PanelBoundaryModel`),
 #: so what is left is the sweep's own error (seed-1616 map campaign, 840 pitchfork
-#: points: median 2e-6, 99 % within 7.8e-5, the largest 1.8e-4 and 3e-4). At 5e-4 it was
+#: points: median 2e-6, 99 % within 7.8e-5, 5 above 1e-4, the largest 3.2e-4). At 5e-4 it was
 #: 8x the sigma of a point swept to 2.5e-4, and a one-damage fit to two damages kept a
 #: chi-square near 1 for 10 degrees of freedom: the test had no power to ask for the
 #: second. Measured, that campaign's points re-mapped: 5e-4 -> 1e-4 found 89.9 -> 94.1 %
