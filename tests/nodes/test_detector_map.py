@@ -63,10 +63,8 @@ def _start(node_process, probe, **params):
     return detector, maps, points
 
 
-def test_ten_percent_at_the_quarter_point_is_mapped_when_the_plan_is_done(
-        node_process, probe, model):
-    detector, maps, points = _start(node_process, probe, map_every=0)
-    estimates = probe.collect(DamageEstimate, topics.ESTIMATE, ESTIMATE_QOS)
+def _finish_quarter_plan(probe, model, detector, maps, points) -> None:
+    """The plan's end, then its points of 10 % at x = 1/4; waits for the map."""
     status = probe.publisher(SchedulerStatus, topics.SCHEDULER_STATUS, topics.LATCHED_QOS)
     probe.wait_for_subscribers(status)
     # the plan's end first: the map waits for the plan's points
@@ -74,6 +72,13 @@ def test_ten_percent_at_the_quarter_point_is_mapped_when_the_plan_is_done(
     for msg in _messages(model, {0.25: 0.10}, seed=2, scenario="quarter"):
         points.publish(msg)
     assert probe.spin_until(lambda: maps, timeout=MAP_TIMEOUT), detector.log()[-3000:]
+
+
+def test_ten_percent_at_the_quarter_point_is_mapped_when_the_plan_is_done(
+        node_process, probe, model):
+    detector, maps, points = _start(node_process, probe, map_every=0)
+    estimates = probe.collect(DamageEstimate, topics.ESTIMATE, ESTIMATE_QOS)
+    _finish_quarter_plan(probe, model, detector, maps, points)
     probe.spin_for(0.5)
     # map_every 0: one map, of all the plan's points, none on the way
     assert [m.points_used for m in maps] == [len(DESIGN)]
@@ -144,12 +149,7 @@ def test_the_map_model_error_reaches_the_map(node_process, probe, model):
     """The same 10 % at x = 1/4 under a model error of 50 % of |a|: a shift of ~9 % is
     then no evidence of damage (with the default 1e-4 the first test finds it)."""
     detector, maps, points = _start(node_process, probe, map_every=0, map_model_error=0.5)
-    status = probe.publisher(SchedulerStatus, topics.SCHEDULER_STATUS, topics.LATCHED_QOS)
-    probe.wait_for_subscribers(status)
-    status.publish(SchedulerStatus(phase=SchedulerStatus.PHASE_DONE, points_found=len(DESIGN)))
-    for msg in _messages(model, {0.25: 0.10}, seed=2, scenario="quarter"):
-        points.publish(msg)
-    assert probe.spin_until(lambda: maps, timeout=MAP_TIMEOUT), detector.log()[-3000:]
+    _finish_quarter_plan(probe, model, detector, maps, points)
     (unsure,) = maps
     assert unsure.status == DamageMap.STATUS_OK
     assert not unsure.damage_detected and not unsure.damages
