@@ -18,6 +18,8 @@ COMMAND_TIMEOUT = 1.0
 #: Wall time allowed beyond the timeout: the watchdog looks every 0.05 s, and the
 #: status crosses DDS on a loaded 2-core machine.
 SAFE_MARGIN = 1.5
+#: Wall seconds for a restarted node to reach the graph (the default wait is 15 s).
+RESTART_DISCOVERY_TIMEOUT = 45.0
 
 
 def test_killed_controller_makes_the_plant_safe_and_a_restart_resumes(node_process, probe):
@@ -48,7 +50,11 @@ def test_killed_controller_makes_the_plant_safe_and_a_restart_resumes(node_proce
     assert f"no actuator command for sample {safe.step}" in safe.fault
     assert f"(timeout {COMMAND_TIMEOUT:g} s): SAFE, zero force" in safe.fault
 
-    node_process("controller").wait_for_graph("controller", publishers=[topics.COMMAND])
+    # a restart after SIGKILL can take longer to reach the graph than a first start:
+    # measured once in a full suite run, the new controller had logged "ready" and was
+    # still not on the graph after 15 s (alone: under 5 s, 3 of 3)
+    node_process("controller").wait_for_graph("controller", publishers=[topics.COMMAND],
+                                              timeout=RESTART_DISCOVERY_TIMEOUT)
     assert probe.spin_until(lambda: statuses[-1].state == PlantStatus.STATE_RUNNING,
                             timeout=30.0), "the plant did not resume"
     assert statuses[-1].fault == "" and statuses[-1].step > safe.step
@@ -93,7 +99,8 @@ def test_killed_detector_recovers_every_point_and_publishes_the_same_estimate(
     assert detector.kill() == -9
     received = len(estimates)
     restarted = node_process("detector")
-    restarted.wait_for_graph("detector", subscribers=[topics.BOUNDARY])
+    restarted.wait_for_graph("detector", subscribers=[topics.BOUNDARY],
+                             timeout=RESTART_DISCOVERY_TIMEOUT)
     after = model_based_estimate(received)
     assert "point 2: b = 2, a = -425.000" in restarted.log()
     for field in ("method", "scenario", "locations", "levels", "level_std", "identifiable",
