@@ -14,8 +14,12 @@ if [ ! -x "$BIFMORPH_ROOT/.venv/bin/python" ] || [ ! -f "$BIFMORPH_ROOT/ros_ws/i
     return 1 2>/dev/null || exit 1
 fi
 
-# shellcheck disable=SC1091
-VIRTUAL_ENV_DISABLE_PROMPT="${VIRTUAL_ENV_DISABLE_PROMPT:-1}" source "$BIFMORPH_ROOT/.venv/bin/activate"
+# Activated once: activate starts with `deactivate`, which would put PATH back to what it
+# was before the first activation and drop what was prepended since (a ros2 install's).
+if [ "${VIRTUAL_ENV:-}" != "$BIFMORPH_ROOT/.venv" ]; then
+    # shellcheck disable=SC1091
+    VIRTUAL_ENV_DISABLE_PROMPT="${VIRTUAL_ENV_DISABLE_PROMPT:-1}" source "$BIFMORPH_ROOT/.venv/bin/activate"
+fi
 
 # The ROS wheels install their packages under the venv prefix (NOTES.md).
 _bifmorph_prepend() {  # _bifmorph_prepend VAR DIR: put DIR first in VAR, once

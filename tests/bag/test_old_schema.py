@@ -1,4 +1,5 @@
-"""Bags recorded before the stations (issue 15) read as the paper's single station x = 1/2.
+"""Bags recorded before the stations (issue 15) read as the paper's single station x = 1/2,
+and damage maps from before split locations as having none.
 
 A bag holds each type's definition as it was recorded. The old definitions
 are the installed ones without the ``station_position`` declaration; messages
@@ -16,9 +17,10 @@ from mcap.writer import Writer
 from mcap_ros2._dynamic import serialize_dynamic
 from rclpy.serialization import deserialize_message
 
-from bifmorph_msgs.msg import BoundaryPoint, SensorSample
+from bifmorph_msgs.msg import BoundaryPoint, DamageMap, SensorSample
 from bifmorph_nodes.bag.reader import open_bag
 from bifmorph_nodes.bag.schema import full_definition
+from bifmorph_nodes.ros.conversions import damage_map_from_msg
 
 SAMPLE_TYPE = "bifmorph_msgs/msg/SensorSample"
 POINT_TYPE = "bifmorph_msgs/msg/BoundaryPoint"
@@ -100,3 +102,25 @@ def test_a_message_recorded_with_the_installed_definition_keeps_its_station(tmp_
     (message,) = open_bag(path).messages(decode=True, upgrade=True)
     assert message.data == data
     assert message.decoded.station_position == 0.25
+
+
+def test_a_damage_map_from_before_split_locations_reads_and_upgrades(tmp_path):
+    map_type = "bifmorph_msgs/msg/DamageMap"
+    text = full_definition(map_type)
+    old = "\n".join(line for line in text.split("\n")
+                    if not line.startswith("float64[] split_locations"))
+    assert old.count("\n") == text.count("\n") - 1, "FoundDamage has no split_locations"
+    damage = {"location": 0.5, "location_std": 0.01, "level": 0.2, "level_std": 0.003,
+              "consistent_locations": [0.4875, 0.5]}
+    fields = {"header": {"stamp": {"sec": 4, "nanosec": 0}, "frame_id": ""}, "status": 0,
+              "scenario": "multiple", "locations": [0.25, 0.5], "levels": [0.0, 0.2],
+              "level_std": [0.01, 0.003], "identifiable": [True, True], "chi2": 1.5, "dof": 5,
+              "damages": [damage], "damage_detected": True, "reason": "", "summary": "1 damage"}
+    path = tmp_path / "old_map.mcap"
+    write_bag(path, [("/detector/damage_map", map_type, old, encoded(map_type, old, fields))])
+    (message,) = open_bag(path).messages(decode=True, upgrade=True)
+    for msg in (message.decoded, deserialize_message(message.data, DamageMap)):
+        (found,) = damage_map_from_msg(msg).damages
+        assert (found.location, found.level, found.consistent_locations) == (0.5, 0.2,
+                                                                              (0.4875, 0.5))
+        assert found.split_locations == ()

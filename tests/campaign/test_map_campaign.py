@@ -128,6 +128,25 @@ def test_outcomes_of_hand_made_scenarios():
     assert not pair[1]["found"] and pair[1]["level_error"] == pytest.approx(-0.05)
 
 
+def test_a_truth_among_the_split_locations_is_calibrated_and_counted_apart():
+    # a pair fitted as one damage between them: the parts' places are the split locations
+    merged = {**_found(0.7875, 0.15, [0.7875], level_std=0.01),
+              "split_locations": [0.7, 0.7375, 0.85, 0.8625]}
+    records = [_record(0, [(0.738, 0.094), (0.857, 0.086)], [merged]),
+               _record(1, [(0.26, 0.2)], [_found(0.2625, 0.19, [0.2625], level_std=0.006)])]
+    pair, false = damage_outcomes(records[0])
+    assert false == 0 and [o["found"] for o in pair] == [True, False]
+    assert pair[0]["inside_reported"] and not pair[0]["inside_consistent"]
+    assert not pair[1]["inside_reported"]  # missed: outside, whatever the sets hold
+    m = summarize(records)["map"]
+    assert (m["calibration"]["hits"], m["calibration_consistent_only"]["hits"]) == (2, 1)
+    assert m["consistent_candidates"]["median_abs"] == 1
+    assert m["reported_candidates"]["max_abs"] == 5
+    # levels inside +-1.96 sds: 0.15 +- 0.01 for 0.094 is not; 0.19 +- 0.006 for 0.2 is
+    assert (m["level_coverage"]["hits"], m["level_coverage"]["n"]) == (1, 2)
+    assert "inside its 95 % sd" in format_map_summary(summarize(records))
+
+
 def test_summary_counts_and_wilson_intervals_of_hand_made_scenarios(tmp_path):
     summary = summarize(RECORDS)
     assert summary["kind"] == "map"

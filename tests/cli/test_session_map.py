@@ -66,7 +66,8 @@ def test_map_fields_are_plain_values_with_the_identifiable_regions():
         locations=[0.2, 0.25, 0.3, 0.35], identifiable=[False, True, True, False],
         damages=[FoundDamage(location=0.25, level=0.1, consistent_locations=[0.25, 0.3])]))
     assert fields["damages"] == [{"location": 0.25, "location_std": 0.0, "level": 0.1,
-                                  "level_std": 0.0, "consistent_locations": [0.25, 0.3]}]
+                                  "level_std": 0.0, "consistent_locations": [0.25, 0.3],
+                                  "split_locations": []}]
     # the run of identifiable candidates reaches half the spacing beyond its ends
     (start, end), = fields["identifiable_regions"]
     assert abs(start - 0.225) < 1e-12 and abs(end - 0.325) < 1e-12

@@ -130,10 +130,13 @@ def test_the_papers_multiple_case_finds_both_damages(model, multiple_points, mul
     assert found[0.5].level == pytest.approx(0.20, abs=0.02)
     assert found[0.25].level == pytest.approx(0.10, abs=0.02)
     # one damage cannot explain the points, two can: the selection's chi-square steps
-    (_, chi2_0), (_, chi2_1), (_, chi2_2) = result.selection
+    steps = dict(result.selection)
+    chi2_0, chi2_1, chi2_2 = steps[0], steps[1], steps[2]
     dof = len(DESIGN)
     assert chi2_1 > stats.chi2.ppf(1 - SELECTION_ALPHA, dof - 2)
     assert chi2_2 <= _chi2_at_truth(model, multiple_points, MULTIPLE) < chi2_1 < chi2_0
+    # a third damage, when tried, was not worth its two parameters
+    assert chi2_2 - steps.get(3, chi2_2) <= stats.chi2.ppf(1 - SELECTION_ALPHA, 2)
 
 
 def test_the_nonlinear_refinement_makes_the_two_damage_fit_consistent(model, multiple_points,

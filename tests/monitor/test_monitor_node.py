@@ -180,7 +180,7 @@ def test_monitor_process_writes_every_view_and_survives_malformed_input(
     log = monitor.log()
     assert "Traceback" not in log, log
     for topic in (topics.TRACE, topics.ESTIMATE):
-        assert f"{topic}: no message yet" in log
+        assert f"{topic}: no message in the first 1 s" in log
     assert "plant/trace: non-finite values x1" in log
     assert "plant/shape: mismatched array lengths x1" in log
     assert "boundary/points: non-finite a or b x1" in log

@@ -6,6 +6,7 @@ lacks or truncates fails here.
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
@@ -26,7 +27,7 @@ RESULT = DamageMapResult(
     locations=(0.25, 0.5, 0.75), levels=(0.1, 0.2, 0.003), level_std=(0.004, 0.002, 0.03),
     identifiable=(True, True, False), identifiable_level_std=0.01,
     damages=(FoundDamage(0.25, 0.036, 0.1, 0.004, (0.25,)),
-             FoundDamage(0.5, 0.05, 0.2, 0.002, (0.375, 0.5))),
+             FoundDamage(0.5, 0.05, 0.2, 0.002, (0.375, 0.5), (0.4375, 0.5625))),
     damage_detected=True, stations=(0.25, 0.5), points_used=12, chi2=7.5, dof=8,
     fit_probability=0.48, selection=((0, 900.0), (1, 40.0), (2, 7.5)), low_confidence=True,
     residual=0.012, summary="2 damage(s) detected")
@@ -40,6 +41,18 @@ def test_a_map_survives_the_wire_field_by_field():
     msg = _wire(damage_map_to_msg(RESULT, scenario="two"))
     assert msg.status == DamageMap.STATUS_OK and msg.reason == "" and msg.scenario == "two"
     assert damage_map_from_msg(msg) == RESULT
+
+
+def test_a_damage_from_before_split_locations_reads_as_having_none():
+    # what a bag of the old FoundDamage definition decodes to: no split_locations field
+    msg = _wire(damage_map_to_msg(RESULT, scenario="two"))
+    msg.damages = [SimpleNamespace(location=d.location, location_std=d.location_std,
+                                   level=d.level, level_std=d.level_std,
+                                   consistent_locations=d.consistent_locations)
+                   for d in msg.damages]
+    damages = damage_map_from_msg(msg).damages
+    assert [d.split_locations for d in damages] == [(), ()]
+    assert [d.consistent_locations for d in damages] == [(0.25,), (0.375, 0.5)]
 
 
 def test_a_healthy_map_has_no_damages_and_round_trips():

@@ -64,3 +64,13 @@ def test_a_pitchfork_rest_amplitude_outside_zero_to_the_jump_is_refused_naming_i
     with pytest.raises(ParameterError, match=r"pitchfork_rest_amplitude must lie in \(0, "
                                              r"jump_amplitude = 0.02\), got"):
         _config(_values(pitchfork_rest_amplitude=rest))
+
+
+@pytest.mark.parametrize("name", ["pitchfork_rest_amplitude", "rest_amplitude"])
+def test_the_rest_amplitudes_describe_the_rule_that_refuses_them(name):
+    (spec,) = [s for s in PARAMETERS if s.name == name]
+    # what `ros2 param describe` shows: the rule moves with jump_amplitude, so in words
+    assert spec.descriptor().additional_constraints == "in (0, jump_amplitude)"
+    above_the_jump = 1.5 * _values()["jump_amplitude"]
+    with pytest.raises(ParameterError, match=f"{name} must"):
+        _config(_values(**{name: above_the_jump}))

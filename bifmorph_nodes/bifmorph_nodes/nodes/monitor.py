@@ -468,8 +468,9 @@ class MonitorNode(Node):
         for topic in (*signals, topics.GAINS, topics.SCHEDULER_STATUS,
                       topics.PLANT_STATUS, topics.SHAPE, topics.BOUNDARY, topics.ESTIMATE):
             if not self._received.get(topic):
-                self.problems.note(topic, "no message yet",
-                                   f"after {self._config.silence_report:g} s")
+                # said of the start: the shutdown summary lists it after later messages too
+                self.problems.note(topic, f"no message in the first "
+                                   f"{self._config.silence_report:g} s", "")
 
     def _poll_jobs(self) -> None:
         for request, status, result in self._jobs.poll():

@@ -125,7 +125,15 @@ SWEEP_FIELDS = (
     ("gamma", _DEFAULT.gamma, "quintic gain sent with every command"),
     ("force_limit", _DEFAULT.force_limit, "actuator saturation sent with every command"),
 )
-PARAMETERS = tuple(ParameterSpec(name, default, description)
+#: The cross-field rules of SweepConfig, in words for ``ros2 param describe`` (a range's
+#: ends are fixed numbers; these move with another parameter).
+SWEEP_CONSTRAINTS = {
+    "jump_amplitude": "> 0 and < amplitude_limit",
+    "amplitude_limit": "> jump_amplitude",
+    "rest_amplitude": "in (0, jump_amplitude)",
+}
+PARAMETERS = tuple(ParameterSpec(name, default, description,
+                                 constraints=SWEEP_CONSTRAINTS.get(name, ""))
                    for name, default, description in SWEEP_FIELDS) + (
     ParameterSpec("kick_duration", DEFAULT_KICK_DURATION, "probe kick duration (tau; rounded "
                   "to whole samples of the plant's h, so the kick's impulse does not depend "
@@ -153,8 +161,9 @@ PARAMETERS = tuple(ParameterSpec(name, default, description)
     ParameterSpec("pitchfork_kick_force", PITCHFORK_KICK_FORCE, "pitchfork entries: probe kick "
                   "force (nondimensional)"),
     ParameterSpec("pitchfork_rest_amplitude", PITCHFORK_REST_AMPLITUDE, "pitchfork entries: "
-                  "|w| counted as at rest (below rest_amplitude: near a* the panel's residual "
-                  "is the next probe's amplitude, which biases the point)"),
+                  "|w| counted as at rest (W/h; by default a third of the flutter legs' "
+                  "rest_amplitude: near a* the panel's residual is the next probe's amplitude, "
+                  "which biases the point)", constraints="in (0, jump_amplitude)"),
     ParameterSpec("pitchfork_beta", 0.0, "pitchfork entries: cubic gain; 0 with "
                   "pitchfork_gamma 0: the linear (supercritical) design, of the sign of "
                   "pitchfork_a_step with pitchfork_gamma > 0: the subcritical design beta w^3 - "

@@ -190,7 +190,8 @@ def damage_map_to_msg(result: DamageMapResult, *, scenario: str,
     msg.damages = [FoundDamageMsg(
         location=float(d.location), location_std=float(d.location_std), level=float(d.level),
         level_std=float(d.level_std),
-        consistent_locations=[float(x) for x in d.consistent_locations])
+        consistent_locations=[float(x) for x in d.consistent_locations],
+        split_locations=[float(x) for x in d.split_locations])
         for d in result.damages]
     msg.damage_detected = bool(result.damage_detected)
     msg.stations = [float(x) for x in result.stations]
@@ -223,7 +224,9 @@ def damage_map_from_msg(msg: DamageMapMsg) -> DamageMapResult:
         identifiable_level_std=msg.identifiable_level_std,
         damages=tuple(FoundDamage(
             location=d.location, location_std=d.location_std, level=d.level,
-            level_std=d.level_std, consistent_locations=tuple(d.consistent_locations))
+            level_std=d.level_std, consistent_locations=tuple(d.consistent_locations),
+            # absent from bags recorded before the field
+            split_locations=tuple(getattr(d, "split_locations", ())))
             for d in msg.damages),
         damage_detected=msg.damage_detected, stations=tuple(msg.stations),
         points_used=msg.points_used, chi2=msg.chi2, dof=msg.dof,

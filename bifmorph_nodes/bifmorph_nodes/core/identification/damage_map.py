@@ -8,37 +8,45 @@ into one estimate over the candidate nodes:
    ``a_i - a0_i = sum_j s_ij l_j`` with ``s_ij = d a*_i / d level_j`` at the
    healthy panel, levels ``l_j >= 0``.
 2. **Sparse non-negative fit with model selection**: for ``K = 1, 2, ...``
-   damages the best supports by NNLS on the weighted sensitivities
-   (exhaustive over all ``C(n, K)`` supports up to :data:`EXHAUSTIVE_SUPPORTS`,
-   else forward from the best ``K - 1`` supports), the best
-   :data:`REFINED_SUPPORTS` refined on the NONLINEAR model (the boundary
-   recomputed for the fitted damage): Gauss-Newton on the levels with the
-   exact gradients; the selected fit's damages are then moved to the best
-   location of their profiles (refitted again). Selection is a chi-square
-   test, sequential from ``K = 0``: stop at the first ``K`` whose fit is not
-   rejected (``chi2_K <= chi2_(n - 2K)`` quantile ``1 - alpha``); go on to
-   ``K + 1`` only while it improves the fit significantly (``chi2_K -
-   chi2_(K+1)`` above the ``chi2_2`` quantile) with every level above
-   ``detection_z`` standard deviations. A ``K`` without a plausible support (every
-   fit needs a level past :data:`.panel_fit.MAX_REFINE_LEVEL`) is passed over, not
-   the end: two heavy neighbouring damages may need two regions where one would
-   need more than half the stiffness. Why a chi-square test and not AIC/BIC:
-   the points' sigmas are known (the sweep's brackets), so the healthy fit's
-   chi-square is an absolute test whose ``alpha`` bounds the false-alarm rate
-   on a healthy panel, whatever the search over locations (the improvement
-   and significance tests only lower it); AIC (penalty 2 per parameter) would
-   add a damage to a healthy panel at least 14 % of the time (``P(chi2_2 > 4)``
-   at one location, more over the search), and BIC's penalty grows with the
-   number of points, not with the noise.
-3. **Uncertainties**: each damage's level std from the Fisher information
-   ``J^T W J`` of the nonlinear model at the fit (joint over the damages);
-   its *consistent locations* are the candidates where the damage, moved
-   there with every level refitted, is not rejected against the best fit at
-   95 % (``delta chi2 <= chi2_1`` quantile, times the reduced chi-square when
-   that exceeds 1; the profile is linearized with the fit's nonlinear
-   correction held, and its candidates within :data:`PROFILE_WINDOW`
-   thresholds refitted on the nonlinear model); location std the
-   likelihood-weighted spread over the profile.
+   damages the best supports by NNLS on the weighted sensitivities: every
+   ``C(n, K)`` support linearized at the healthy panel (up to
+   :data:`EXHAUSTIVE_SUPPORTS`), and each best ``K - 1`` fit grown by one
+   candidate, linearized at that fit (a heavy damage bends the boundary away
+   from the healthy sensitivities). The best :data:`REFINED_SUPPORTS` of each
+   are refined on the NONLINEAR model (the boundary recomputed for the fitted
+   damage): Gauss-Newton on the levels with the exact gradients; the best
+   :data:`MOVED_FITS` are then moved, damage by damage with the others
+   re-placed, to their profiles' best placements (:mod:`.map_profiles`).
+   Selection is a sequence of chi-square tests from ``K = 0``: a healthy fit
+   the test accepts (``chi2_0 <= chi2_n`` quantile ``1 - alpha``) ends it;
+   otherwise go on to ``K + 1`` while it improves the fit significantly
+   (``chi2_K - chi2_(K+1)`` above the ``chi2_2`` quantile ``1 - alpha``) with
+   every level above ``detection_z`` standard deviations. ``K + 1`` is tried
+   even when ``K``'s fit is acceptable: with 7 points a single damage fitted
+   to two (seed-1616 scenario 12, 18 % + 13 %) kept a chi-square of 10.2 for 5
+   degrees of freedom, which the goodness-of-fit test cannot reject, while the
+   nested test compares like with like. A ``K`` without a plausible support
+   (every fit needs a level past :data:`.panel_fit.MAX_REFINE_LEVEL`) is
+   passed over, not the end: two heavy neighbouring damages may need two
+   regions where one would need more than half the stiffness. Why chi-square
+   tests and not AIC/BIC: the points' sigmas are known (the sweep's
+   brackets), so the healthy fit's chi-square is an absolute test whose
+   ``alpha`` bounds the false-alarm rate on a healthy panel, whatever the
+   search over locations (the improvement and significance tests only lower
+   it); AIC (penalty 2 per parameter) would add a damage to a healthy panel at
+   least 14 % of the time (``P(chi2_2 > 4)`` at one location, more over the
+   search), and BIC's penalty grows with the number of points, not with the
+   noise.
+3. **Uncertainties** (:mod:`.map_profiles`): each damage's *consistent
+   locations* are the candidates where the damage, moved there with the
+   others' levels refitted and their locations re-chosen nearby, is not
+   rejected against the best fit at 95 %; its *split locations* where a part
+   of it may lie if it is two nearby damages. Location std: the
+   likelihood-weighted spread over the profile; level std: the Fisher
+   information ``J^T W J`` of the nonlinear model at the fit (joint over the
+   damages) and the level's likelihood-weighted spread over the profile, in
+   quadrature (with few points a pair may trade places, and its levels with
+   them).
 4. **Map**: at every candidate a level and its std: a found damage's level
    and joint std; elsewhere the level of one more damage there fitted to the
    final residual, with the Cramer-Rao std ``1 / sqrt(F_jj)`` of the Fisher
@@ -59,7 +67,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -73,8 +80,9 @@ from ..validation import (
     require_range,
 )
 from .cycle_features import MAP_FEATURES, FeatureModel
-from .map_result import DamageMapResult, FoundDamage
-from .panel_fit import MAX_REFINE_LEVEL, SET_CONFIDENCE, TIE_CHI2
+from .map_profiles import LocationProfiles, MapFit
+from .map_result import DamageMapResult
+from .panel_fit import MAX_REFINE_LEVEL, TIE_CHI2
 from .results import DETECTION_Z, LEVEL_MAX, location_ranges
 from .station_predictions import (
     PanelBoundaryModel,
@@ -116,27 +124,11 @@ GAUSS_NEWTON_MAXITER = 8
 MAX_LEVEL_STEP = 0.1
 #: Gauss-Newton stops when no level moves by more than this (far below any std).
 LEVEL_STEP_TOLERANCE = 1e-7
-#: Profile candidates within this many consistent-set thresholds (on the linearized
-#: profile) are refitted on the nonlinear model.
-PROFILE_WINDOW = 4.0
-#: At most this many nonlinear refits per damage and profile, of this many Gauss-Newton
-#: steps each (from the fit's levels the first step takes the chi2 to ~0.1 of its optimum).
-PROFILE_REFITS = 4
-PROFILE_GAUSS_NEWTON_STEPS = 2
-#: Passes of location moves (each damage to its profile's best location).
-LOCATION_PASSES = 3
+#: The best refined fits of each search moved to their profiles' best placements.
+MOVED_FITS = 4
 
 
-@dataclass(frozen=True)
-class _Fit:
-    support: tuple[int, ...]      # candidate indices, sorted
-    levels: np.ndarray            # (n_candidates,), zero off the support
-    chi2: float
-    predicted: np.ndarray         # model a* at every point
-    gradient: np.ndarray          # (n_points, n_candidates) d a* / d level at the fit
-
-
-class DamageMapper:
+class DamageMapper(LocationProfiles):
     """Multiple-damage fit and damage map from station observations.
 
     Parameters
@@ -184,17 +176,17 @@ class DamageMapper:
 
     # -- model evaluation -------------------------------------------------------------
 
-    def _evaluate(self, levels: np.ndarray, support: tuple[int, ...]) -> _Fit:
+    def _evaluate(self, levels: np.ndarray, support: tuple[int, ...]) -> MapFit:
         pairs = [self.model.predict(o.station, o.kind, o.b, levels) for o in self._obs]
         # the points' a, then the feature rows (linear in the levels)
         predicted = np.concatenate([[p[0] for p in pairs],
                                     self._feature_healthy + self._feature_gradient @ levels])
         gradient = np.vstack([[p[1] for p in pairs], self._feature_gradient])
         resid = (self._a - predicted) * self._w
-        return _Fit(support, levels, float(resid @ resid), predicted, gradient)
+        return MapFit(support, levels, float(resid @ resid), predicted, gradient)
 
     def _refine(self, support: tuple[int, ...], start: np.ndarray,
-                steps: int = GAUSS_NEWTON_MAXITER) -> _Fit:
+                steps: int = GAUSS_NEWTON_MAXITER) -> MapFit:
         """Gauss-Newton on the levels of ``support`` (bounded to [0, LEVEL_MAX])."""
         levels = np.zeros(len(self.locations))
         levels[list(support)] = np.clip(start, 0.0, LEVEL_MAX)
@@ -211,42 +203,60 @@ class DamageMapper:
             fit = self._evaluate(levels, support)
         return fit
 
-    def _linear_fits(self, supports) -> list[tuple[float, tuple[int, ...], np.ndarray]]:
-        """NNLS on the healthy sensitivities for each support: ``(chi2, support, levels)``.
+    def _linear_fits(self, supports,
+                     about: MapFit) -> list[tuple[float, tuple[int, ...], np.ndarray]]:
+        """NNLS of each support on the model linearized at ``about``: ``(chi2, support, levels)``.
 
-        A support whose NNLS sets a level to 0 is a smaller model and is dropped; one
-        that needs a level above :data:`.panel_fit.MAX_REFINE_LEVEL` is implausible
-        (and its model boundary may not exist) and is dropped too.
+        ``a ~ about.predicted + G (l - about.levels)`` with ``G`` its gradient (the healthy
+        sensitivities at the healthy fit). A support whose NNLS sets a level to 0 is a
+        smaller model and is dropped; one that needs a level above
+        :data:`.panel_fit.MAX_REFINE_LEVEL` is implausible (and its model boundary may not
+        exist) and is dropped too.
         """
+        sens = about.gradient * self._w[:, None]
+        target = (self._a - about.predicted) * self._w + sens @ about.levels
         out = []
         for support in supports:
-            levels, norm = optimize.nnls(self._sw[:, support], self._rw)
+            levels, norm = optimize.nnls(sens[:, support], target)
             if np.all(levels > 0) and np.all(levels <= MAX_REFINE_LEVEL):
                 out.append((float(norm) ** 2, support, levels))
         out.sort(key=lambda item: (item[0], item[1]))
         return out
 
-    def _supports(self, count: int, previous: list[_Fit]):
+    def _proposals(self, count: int, previous: list[MapFit]):
+        """``(linearization point, supports)`` pairs to search for ``count`` damages.
+
+        Every support linearized at the healthy panel (while there are at most
+        :data:`EXHAUSTIVE_SUPPORTS`), and each previous fit's support grown by the
+        candidates it lacks (usually one; more after a passed-over ``K``), linearized
+        at that fit: a heavy damage bends the boundary away from the healthy
+        sensitivities (seed-1616 scenario 89, 28 % + 11 %: the true support ranked
+        53rd of 381 healthy-linear fits), but not the part of it already fitted.
+        """
         n = len(self.locations)
         if math.comb(n, count) <= EXHAUSTIVE_SUPPORTS:
-            return list(itertools.combinations(range(n), count))
-        # grown by as many as a passed-over K left out (usually one)
-        grown = {tuple(sorted(f.support + extra)) for f in previous
-                 for extra in itertools.combinations(
-                     [j for j in range(n) if j not in f.support], count - len(f.support))}
-        return sorted(grown)
+            yield self._healthy, list(itertools.combinations(range(n), count))
+        for fit in previous:
+            if fit.support or math.comb(n, count) > EXHAUSTIVE_SUPPORTS:
+                free = [j for j in range(n) if j not in fit.support]
+                yield fit, sorted({tuple(sorted(fit.support + extra)) for extra in
+                                   itertools.combinations(free, count - len(fit.support))})
 
-    def _best_of(self, count: int, previous: list[_Fit]) -> list[_Fit]:
+    def _best_of(self, count: int, previous: list[MapFit]) -> list[MapFit]:
         """Refined fits of ``count`` damages, best first (failed solves are skipped)."""
-        linear = self._linear_fits(self._supports(count, previous))
-        if not linear:
-            return []
-        # the REFINED_SUPPORTS best, and those tied with the last of them (no exact-tie cut)
-        cut = linear[min(REFINED_SUPPORTS, len(linear)) - 1][0] + TIE_CHI2
-        chosen = [item for i, item in enumerate(linear[: 2 * REFINED_SUPPORTS])
-                  if i < REFINED_SUPPORTS or item[0] <= cut]
+        chosen = {}
+        for about, supports in self._proposals(count, previous):
+            linear = self._linear_fits(supports, about)
+            if not linear:
+                continue
+            # the REFINED_SUPPORTS best, and those tied with the last of them (no exact-tie cut)
+            cut = linear[min(REFINED_SUPPORTS, len(linear)) - 1][0] + TIE_CHI2
+            for i, (_, support, levels) in enumerate(linear[: 2 * REFINED_SUPPORTS]):
+                if (i < REFINED_SUPPORTS or linear[i][0] <= cut) and support not in chosen:
+                    # start from the linearization's levels
+                    chosen[support] = levels
         fits = []
-        for _, support, levels in chosen:
+        for support, levels in chosen.items():
             try:
                 fit = self._refine(support, levels)
             except ConvergenceError as error:
@@ -255,71 +265,15 @@ class DamageMapper:
             if np.all(fit.levels[list(fit.support)] > 0):
                 fits.append(fit)
         fits.sort(key=lambda f: (f.chi2, f.support))
-        return fits
-
-    # -- profiles and location moves -----------------------------------------------------
-
-    def _profile(self, fit: _Fit, k: int, refits: int = PROFILE_REFITS) -> np.ndarray:
-        """chi2 with damage ``k`` of ``fit`` moved to every candidate (levels refitted).
-
-        Linearized on the healthy sensitivities with the fit's nonlinear
-        correction held, then the best ``refits`` candidates within
-        :data:`PROFILE_WINDOW` thresholds refitted on the nonlinear model
-        (:data:`PROFILE_GAUSS_NEWTON_STEPS` steps from the fit's levels).
-        Occupied candidates: inf.
-        """
-        others = [j for i, j in enumerate(fit.support) if i != k]
-        correction = fit.predicted - self._a0 - self._s @ fit.levels
-        target = (self._a - self._a0 - correction) * self._w
-        profile = np.full(len(self.locations), np.inf)
-        for j in range(len(self.locations)):
-            if j in others:
-                continue
-            columns = others + [j]
-            _, norm = optimize.nnls(self._sw[:, columns], target)
-            profile[j] = float(norm) ** 2
-        profile[fit.support[k]] = fit.chi2
-        threshold = self._threshold(fit)
-        window = [j for j in np.argsort(profile, kind="stable")
-                  if profile[j] - fit.chi2 <= PROFILE_WINDOW * threshold and j != fit.support[k]]
-        for j in window[:refits]:
-            support = tuple(sorted(others + [int(j)]))
-            start = fit.levels.copy()
-            start[int(j)] = fit.levels[fit.support[k]]
+        # the best moved before they are judged: from a wrong pair the right one may lie
+        # two joint moves away (seed-1616 scenario 89)
+        for i, fit in enumerate(fits[:MOVED_FITS]):
             try:
-                profile[j] = self._refine(support, start[list(support)],
-                                          PROFILE_GAUSS_NEWTON_STEPS).chi2
+                fits[i] = self._moved(fit)
             except ConvergenceError as error:
-                self._failures.append(("profile", len(fit.support), str(error)))
-        return profile
-
-    def _moved(self, fit: _Fit) -> _Fit:
-        """Move each damage to its profile's best location while that lowers chi2.
-
-        The linearized profile proposes the move; the nonlinear refit decides.
-        """
-        for _ in range(LOCATION_PASSES):
-            moved = False
-            for k in range(len(fit.support)):
-                profile = self._profile(fit, k, refits=0)
-                j = int(np.argmin(profile))
-                if profile[j] < fit.chi2 - TIE_CHI2:
-                    support = tuple(sorted(set(fit.support) - {fit.support[k]} | {j}))
-                    start = fit.levels.copy()
-                    start[j] = fit.levels[fit.support[k]]
-                    candidate = self._refine(support, start[list(support)])
-                    if candidate.chi2 < fit.chi2 - TIE_CHI2 and np.all(
-                            candidate.levels[list(support)] > 0):
-                        fit, moved = candidate, True
-                        break
-            if not moved:
-                return fit
-        return fit
-
-    def _threshold(self, fit: _Fit) -> float:
-        dof = max(1, len(self._a) - 2 * len(fit.support))
-        reduced = fit.chi2 / dof
-        return float(stats.chi2.ppf(SET_CONFIDENCE, 1)) * max(1.0, reduced)
+                self._failures.append(("move", count, str(error)))
+        fits.sort(key=lambda f: (f.chi2, f.support))
+        return fits
 
     # -- the estimate ------------------------------------------------------------------
 
@@ -360,13 +314,14 @@ class DamageMapper:
         self._sw = self._s * self._w[:, None]
         self._rw = (self._a - self._a0) * self._w
         n = len(self._a)
-        best = _Fit((), healthy_levels, float(self._rw @ self._rw), self._a0, self._s)
+        self._healthy = MapFit((), healthy_levels, float(self._rw @ self._rw), self._a0, self._s)
+        best = self._healthy
         selection = [(0, best.chi2)]
         previous = [best]
         # why the search stopped short of a fit the test accepts (for the summary)
         stopped = f"at most {self.max_damages} damages are tried"
         for count in range(1, self.max_damages + 1):
-            if best.chi2 <= stats.chi2.ppf(1 - self.alpha, max(1, n - 2 * len(best.support))):
+            if not best.support and best.chi2 <= stats.chi2.ppf(1 - self.alpha, max(1, n)):
                 break
             if n - 2 * count < 1:
                 stopped = (f"{n} points are too few for {count} damage(s) (each takes a "
@@ -382,11 +337,6 @@ class DamageMapper:
                 stopped = f"{count} damage(s) improve the fit only insignificantly"
                 break
             best, previous = fits[0], fits
-        if best.support:
-            try:
-                best = self._moved(best)
-            except ConvergenceError as error:
-                self._failures.append(("move", len(best.support), str(error)))
         return self._result(best, selection, stopped)
 
     def _feature_rows(self) -> list:
@@ -405,17 +355,16 @@ class DamageMapper:
                     rows.append((i, feature, feature.observed(value, o.a)))
         return rows
 
-    def _covariance(self, fit: _Fit) -> np.ndarray:
+    def _covariance(self, fit: MapFit) -> np.ndarray:
         jac = fit.gradient[:, fit.support] * self._w[:, None]
         return np.linalg.pinv(jac.T @ jac)
 
-    def _significant(self, fit: _Fit) -> bool:
+    def _significant(self, fit: MapFit) -> bool:
         std = np.sqrt(np.diag(self._covariance(fit)))
         return bool(np.all(fit.levels[list(fit.support)] > self.detection_z * std))
 
-    def _result(self, fit: _Fit, selection, stopped: str) -> DamageMapResult:
+    def _result(self, fit: MapFit, selection, stopped: str) -> DamageMapResult:
         n = len(self._a)
-        x = np.array(self.locations)
         resid = (self._a - fit.predicted)
         weighted = resid * self._w
         sens = fit.gradient * self._w[:, None]
@@ -428,20 +377,9 @@ class DamageMapper:
         damages = []
         if fit.support:
             joint_std = np.sqrt(np.diag(self._covariance(fit)))
-            threshold = self._threshold(fit)
-            reduced = max(1.0, fit.chi2 / max(1, n - 2 * len(fit.support)))
             for k, j in enumerate(fit.support):
-                profile = self._profile(fit, k)
-                delta = profile - fit.chi2
-                consistent = x[delta <= threshold]
-                likelihood = np.exp(-0.5 * np.minimum(delta, 1e3) / reduced)
-                likelihood[~np.isfinite(delta)] = 0.0
-                spread = math.sqrt(float(likelihood @ (x - x[j]) ** 2 / likelihood.sum()))
-                damages.append(FoundDamage(
-                    location=float(x[j]), location_std=max(spread, self._spacing / math.sqrt(12)),
-                    level=float(fit.levels[j]), level_std=float(joint_std[k]),
-                    consistent_locations=tuple(float(v) for v in consistent)))
-                levels[j], level_std[j] = fit.levels[j], joint_std[k]
+                damages.append(self._found_damage(fit, k, joint_std[k]))
+                levels[j], level_std[j] = fit.levels[j], damages[-1].level_std
         dof = max(1, n - 2 * len(fit.support))
         probability = float(stats.chi2.sf(fit.chi2, dof))
         misfit = probability < self.alpha
@@ -490,7 +428,9 @@ class DamageMapper:
         found = "; ".join(
             f"level {d.level:.3f} +- {d.level_std:.3f} at x = {d.location:.3f} +- "
             f"{d.location_std:.3f} (consistent x in "
-            f"[{location_ranges(d.consistent_locations, self._spacing)}])" for d in damages)
+            f"[{location_ranges(d.consistent_locations, self._spacing)}]"
+            + (f"; split x in [{location_ranges(d.split_locations, self._spacing)}]"
+               if d.split_locations else "") + ")" for d in damages)
         return f"{len(damages)} damage(s) detected: {found} ({where}){notes}"
 
 

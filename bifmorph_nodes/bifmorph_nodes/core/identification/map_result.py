@@ -19,10 +19,16 @@ class FoundDamage:
         Candidate node ``x`` and the likelihood-weighted spread over the profile
         (at least the candidate spacing / sqrt(12)).
     level, level_std : float
-        Stiffness loss ``1 - S_r`` there and its std (Fisher information of
-        the nonlinear model, joint over all found damages).
+        Stiffness loss ``1 - S_r`` there and its std: the Fisher information of
+        the nonlinear model (joint over all found damages) and the level's
+        likelihood-weighted spread over the locations, in quadrature.
     consistent_locations : tuple of float
-        Candidates where this damage is not rejected at 95 % against the best fit.
+        Candidates where this damage (the others re-placed nearby) is not
+        rejected at 95 % against the best fit.
+    split_locations : tuple of float
+        Candidates where a part of this damage may lie if it is two nearby damages
+        (:meth:`.damage_map.DamageMapper._split_locations`); empty when no split is
+        consistent. Messages from before the field: empty.
     """
 
     location: float
@@ -30,6 +36,7 @@ class FoundDamage:
     level: float
     level_std: float
     consistent_locations: tuple[float, ...]
+    split_locations: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -109,7 +109,8 @@ def _map_record(result) -> dict:
     return {"detected": result.damage_detected,
             "damages": [{"location": d.location, "location_std": d.location_std,
                          "level": d.level, "level_std": d.level_std,
-                         "consistent_locations": list(d.consistent_locations)}
+                         "consistent_locations": list(d.consistent_locations),
+                         "split_locations": list(d.split_locations)}
                         for d in result.damages],
             "low_confidence": result.low_confidence, "chi2": result.chi2, "dof": result.dof,
             "fit_probability": result.fit_probability, "points_used": result.points_used,

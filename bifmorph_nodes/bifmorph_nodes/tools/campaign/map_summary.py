@@ -9,15 +9,17 @@ true damage without a partner is *missed*; a found damage without one is
 
 **Figures** (each a rate with its Wilson 95 % interval, :func:`.summary.rate`):
 
-- *calibration*: a true damage lies inside the consistent locations of its
-  partner (within half a section of one of them: the candidates are the
-  section nodes, and a one-section region covers the node nearest its
-  centre); a missed damage is not inside. Goal >= 95 %.
+- *calibration*: a true damage lies inside the locations its partner reports
+  for it, consistent or split (within half a section of one of them: the
+  candidates are the section nodes, and a one-section region covers the node
+  nearest its centre); a missed damage is not inside. Goal >= 95 %. Also apart:
+  inside the consistent locations alone, and how many candidates each set holds.
 - *location*: every true damage of level >= :data:`LOCATED_LEVEL` has a
   partner within :data:`LOCATION_TOLERANCE` (one section when it sits on a
   station's node: within half a section of a station). Goal >= 90 %.
 - *level*: every true damage's partner has a level within
-  :data:`LEVEL_TOLERANCE` (a missed damage is estimated 0). Goal >= 90 %.
+  :data:`LEVEL_TOLERANCE` (a missed damage is estimated 0). Goal >= 90 %. Also: the
+  found levels whose 95 % interval (``+-`` :data:`LEVEL_Z` sds) holds the truth.
 - *false damages*: found damages that match no true one, over all found
   damages; and healthy scenarios with any found damage. Goal <= 5 % each.
 
@@ -31,6 +33,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
 from .spec import BASE_PANEL
 from .summary import point_statistics, rate, spread
@@ -46,6 +49,8 @@ LOCATION_TOLERANCE = 0.05
 STATION_LOCATION_TOLERANCE = SECTION
 #: ... and every level within this.
 LEVEL_TOLERANCE = 0.03
+#: A found level's error inside this many of its sds: its 95 % interval holds the truth.
+LEVEL_Z = float(stats.norm.ppf(0.975))
 #: Acceptance of issue 15, item 7: (goal, at least?).
 ACCEPTANCE = {
     "calibration": (0.95, True), "located": (0.90, True), "level_within": (0.90, True),
@@ -85,8 +90,9 @@ def damage_outcomes(record: dict) -> tuple[list[dict], int]:
         tolerance = STATION_LOCATION_TOLERANCE if on_node else LOCATION_TOLERANCE
         error = None if partner is None else partner["location"] - damage["location"]
         level = 0.0 if partner is None else partner["level"]
-        inside = partner is not None and any(
-            abs(damage["location"] - x) <= SECTION / 2 for x in partner["consistent_locations"])
+        inside, inside_split = ((False, False) if partner is None else
+                                (_covers(partner["consistent_locations"], damage["location"]),
+                                 _covers(partner.get("split_locations", ()), damage["location"])))
         out.append({"location": damage["location"], "level": damage["level"],
                     "on_station_node": on_node, "found": partner is not None,
                     "found_location": None if partner is None else partner["location"],
@@ -96,19 +102,24 @@ def damage_outcomes(record: dict) -> tuple[list[dict], int]:
                     "located": error is not None and abs(error) <= tolerance,
                     "level_error": level - damage["level"],
                     "level_within": abs(level - damage["level"]) <= LEVEL_TOLERANCE,
-                    "inside_consistent": inside, "noise": record["scenario"]["noise"]})
+                    "inside_consistent": inside, "inside_reported": inside or inside_split,
+                    "noise": record["scenario"]["noise"]})
     return out, len(found) - len(pairs)
+
+
+def _covers(locations, x: float) -> bool:
+    return any(abs(x - c) <= SECTION / 2 for c in locations)
 
 
 def map_statistics(records: list[dict]) -> dict:
     """The figures of the module notes over ``records``."""
-    outcomes, false_found, found_total = [], 0, 0
+    outcomes, false_found, found = [], 0, []
     healthy = [r for r in records if not r["truth"]["damaged"]]
     for record in records:
         items, false = damage_outcomes(record)
         outcomes += items
         false_found += false
-        found_total += len((record.get("map") or {}).get("damages", []))
+        found += (record.get("map") or {}).get("damages", [])
     large = [o for o in outcomes if o["level"] >= LOCATED_LEVEL]
     errors = [o["location_error"] for o in large if o["location_error"] is not None]
     level_errors = [o["level_error"] for o in outcomes if o["found"]]
@@ -117,13 +128,21 @@ def map_statistics(records: list[dict]) -> dict:
         "true_damages": len(outcomes), "healthy": len(healthy),
         "map_failures": sum(1 for r in records if r.get("map_error")),
         "found_true": rate(sum(o["found"] for o in outcomes), len(outcomes)),
-        "calibration": rate(sum(o["inside_consistent"] for o in outcomes), len(outcomes)),
-        "calibration_of_found": rate(sum(o["inside_consistent"] for o in outcomes if o["found"]),
+        "calibration": rate(sum(o["inside_reported"] for o in outcomes), len(outcomes)),
+        "calibration_of_found": rate(sum(o["inside_reported"] for o in outcomes if o["found"]),
                                      sum(o["found"] for o in outcomes)),
+        "calibration_consistent_only": rate(sum(o["inside_consistent"] for o in outcomes),
+                                            len(outcomes)),
+        "consistent_candidates": spread([len(d["consistent_locations"]) for d in found]),
+        "reported_candidates": spread([len(set(d["consistent_locations"])
+                                           | set(d.get("split_locations", ()))) for d in found]),
         "located": rate(sum(o["located"] for o in large), len(large)),
         "level_within": rate(sum(o["level_within"] for o in outcomes), len(outcomes)),
         "level_within_large": rate(sum(o["level_within"] for o in large), len(large)),
-        "false_damage_rate": rate(false_found, found_total),
+        "level_coverage": rate(sum(abs(o["level_error"]) <= LEVEL_Z * o["found_level_std"]
+                                   for o in outcomes if o["found"]),
+                               sum(o["found"] for o in outcomes)),
+        "false_damage_rate": rate(false_found, len(found)),
         "healthy_false_alarm_rate": rate(
             sum(bool((r.get("map") or {}).get("damages")) for r in healthy), len(healthy)),
         "location_error": spread(errors), "level_error": spread(level_errors),
@@ -168,11 +187,15 @@ def format_map_summary(summary: dict) -> str:
              f"points found                 {pct(p['found'])}",
              f"within 0.1 % of prediction   {pct(p['agree'])}",
              f"true damages found           {pct(m['found_true'])}",
-             f"inside consistent locations  {pct(m['calibration'])}",
+             f"inside reported locations    {pct(m['calibration'])}",
              f"  of those found             {pct(m['calibration_of_found'])}",
+             f"  consistent ones alone      {pct(m['calibration_consistent_only'])}",
+             f"candidates per damage        {_median(m['consistent_candidates'])} consistent, "
+             f"{_median(m['reported_candidates'])} with the split ones (median)",
              f"level >= 10 % located        {pct(m['located'])}",
              f"level within 0.03            {pct(m['level_within'])}",
              f"  of level >= 10 %           {pct(m['level_within_large'])}",
+             f"level inside its 95 % sd     {pct(m['level_coverage'])}",
              f"false damages (of found)     {pct(m['false_damage_rate'])}",
              f"healthy with a damage        {pct(m['healthy_false_alarm_rate'])}"]
     if m["not_located"]:
@@ -182,6 +205,10 @@ def format_map_summary(summary: dict) -> str:
         verdict = {True: "met", False: "NOT met", None: "-"}[check["met"]]
         lines.append(f"acceptance {name:<26} {verdict}")
     return "\n".join(lines)
+
+
+def _median(spread_of: dict) -> str:
+    return f"{spread_of['median_abs']:g}" if spread_of["n"] else "-"
 
 
 def write_map_plots(summary: dict, directory) -> list:
