@@ -166,9 +166,8 @@ class LocationProfiles:
         against the pair's 0.03 for 7 points): the selection keeps the single damage,
         and this says where its parts may be. A split (linearized at the fit, the rest
         held, the parts on either side of the damage) counts when it is not rejected
-        against the fit and each part is at least
-        ``detection_z`` times :attr:`identifiable_level_std`, the smallest level the map
-        claims to see anywhere.
+        against the fit and each part is at least ``detection_z`` times
+        :attr:`identifiable_level_std`, the smallest level the map claims to see anywhere.
         """
         own, n = fit.support[k], len(self.locations)
         others = [j for i, j in enumerate(fit.support) if i != k]
