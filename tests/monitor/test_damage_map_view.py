@@ -30,7 +30,9 @@ LEVELS = (0.004, 0.098, 0.0, 0.203, 0.0, 0.001, 0.02)
 STDS = (0.03, 0.006, 0.004, 0.005, 0.004, 0.006, 0.03)
 FLAGS = (False, True, True, True, True, True, False)
 STATIONS = (0.25, 0.5, 0.75)
-FOUND = (MapDamage(0.25, 0.098, 0.0125, 0.006), MapDamage(0.5, 0.203, 0.0, 0.005))
+FOUND = (MapDamage(0.25, 0.098, 0.0125, 0.006, consistent_locations=(0.25, 0.375),
+                   split_locations=(0.125, 0.375, 0.5)),
+         MapDamage(0.5, 0.203, 0.0, 0.005, consistent_locations=(0.5,)))
 TRUTH = ((0.25, 0.10), (0.5, 0.20))
 
 
@@ -86,6 +88,14 @@ def test_the_map_draws_stations_estimates_error_bars_regions_damages_and_truth(t
     np.testing.assert_allclose(found_bars, [  # level bars of both, the location bar of one
         [(0.25, 0.092), (0.25, 0.104)], [(0.2375, 0.098), (0.2625, 0.098)],
         [(0.5, 0.198), (0.5, 0.208)], [(0.5, 0.203), (0.5, 0.203)]], atol=1e-7)
+    # where each may be: runs of its candidates widened by half the spacing (1/16), at its
+    # level; where two parts of the first may be, at half its level (0.125 and 0.375-0.5)
+    (places,) = logged(path, e.DAMAGE_MAP_FOUND_PLACES, "LineStrips2D:strips")
+    np.testing.assert_allclose(places, [[(0.1875, 0.098), (0.4375, 0.098)],
+                                        [(0.4375, 0.203), (0.5625, 0.203)]], atol=1e-7)
+    (splits,) = logged(path, e.DAMAGE_MAP_FOUND_SPLITS, "LineStrips2D:strips")
+    np.testing.assert_allclose(splits, [[(0.0625, 0.049), (0.1875, 0.049)],
+                                        [(0.3125, 0.049), (0.5625, 0.049)]], atol=1e-7)
     (truth,) = logged(path, e.DAMAGE_MAP_TRUTH, "Points2D:positions")
     np.testing.assert_allclose(truth, TRUTH, atol=1e-7)
     (transform,) = logged(path, e.DAMAGE_MAP, "Transform3D:scale")
@@ -105,6 +115,7 @@ def test_a_later_map_without_truth_or_damage_clears_them(tmp_path):
     assert reports == []
     rows = rrd_rows(path)
     for entity in (entities.DAMAGE_MAP_FOUND, entities.DAMAGE_MAP_FOUND_BARS,
+                   entities.DAMAGE_MAP_FOUND_PLACES, entities.DAMAGE_MAP_FOUND_SPLITS,
                    entities.DAMAGE_MAP_TRUTH, entities.DAMAGE_MAP_TRUTH_MARKS):
         assert rows[f"/{entity}", "Clear"] == 1, (entity, sorted(rows))
     assert rows[f"/{entities.DAMAGE_MAP_ESTIMATE}", "Points2D"] == 2

@@ -293,7 +293,8 @@ def test_blueprint_shows_every_logged_entity_in_a_view_of_the_right_kind():
                             f"{e.AMPLITUDE}/healthy", f"{e.PHASE_PORTRAIT}/healthy",
                             e.DEFLECTION, e.DAMAGE_MAP_STATIONS, e.DAMAGE_MAP_REGIONS,
                             e.DAMAGE_MAP_ESTIMATE, e.DAMAGE_MAP_ERROR_BARS, e.DAMAGE_MAP_FOUND,
-                            e.DAMAGE_MAP_FOUND_BARS, e.DAMAGE_MAP_TRUTH, e.DAMAGE_MAP_TRUTH_MARKS,
+                            e.DAMAGE_MAP_FOUND_BARS, e.DAMAGE_MAP_FOUND_PLACES,
+                            e.DAMAGE_MAP_FOUND_SPLITS, e.DAMAGE_MAP_TRUTH, e.DAMAGE_MAP_TRUTH_MARKS,
                             *(f"{root}/axes/x_ticks" for root in (
                                 e.AB_PLANE, e.PHASE_PORTRAIT, e.AMPLITUDE, e.PANEL,
                                 e.DAMAGE_MAP))),

@@ -294,7 +294,10 @@ def damage_map_from_msg(msg: DamageMap) -> DamageMapSnapshot:
         level_std=tuple(msg.level_std), identifiable=tuple(msg.identifiable),
         stations=tuple(msg.stations),
         damages=tuple(MapDamage(location=d.location, level=d.level,
-                                location_std=d.location_std, level_std=d.level_std)
+                                location_std=d.location_std, level_std=d.level_std,
+                                consistent_locations=tuple(d.consistent_locations),
+                                # absent from maps recorded before the field
+                                split_locations=tuple(getattr(d, "split_locations", ())))
                       for d in msg.damages),
         scenario=msg.scenario)
 

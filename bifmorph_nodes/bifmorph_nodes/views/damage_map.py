@@ -10,7 +10,9 @@ the damage level (stiffness loss 1 - S_r/S_r0):
   blue where the map is identifiable and grey where it is not;
 - the identifiable regions as a translucent band along the axis (runs of
   adjacent identifiable candidates, each widened by half the spacing);
-- each detected damage in red with its error bars in level and location;
+- each detected damage in red with its error bars in level and location, its
+  consistent locations as a translucent red band at its level, and its split
+  locations (where two parts of it may lie) as an orange band at half its level;
 - the truth, when known, as green crosses.
 
 Every call draws the whole map at time ``t``; the parts a map lacks (no
@@ -34,6 +36,8 @@ from .entities import (
     DAMAGE_MAP_ESTIMATE,
     DAMAGE_MAP_FOUND,
     DAMAGE_MAP_FOUND_BARS,
+    DAMAGE_MAP_FOUND_PLACES,
+    DAMAGE_MAP_FOUND_SPLITS,
     DAMAGE_MAP_REGIONS,
     DAMAGE_MAP_STATIONS,
     DAMAGE_MAP_TRUTH,
@@ -58,18 +62,26 @@ STATION_RADIUS = -6.0
 FOUND_RADIUS = -6.0
 BAR_RADIUS = -1.0
 REGION_RADIUS = -7.0
+#: A found damage's consistent locations (translucent red) and split ones (orange: they
+#: sit at half its level, where a red band would read as another damage).
+PLACES_COLOR = (*DAMAGED_COLOR, 110)
+SPLIT_COLOR = (255, 150, 40, 150)
+PLACES_RADIUS = -4.0
 #: Half the width of a truth cross, as a fraction of the candidate spacing.
 CROSS_FRACTION = 0.4
 
 
 @dataclass(frozen=True)
 class MapDamage:
-    """One detected damage: location and level with their standard deviations (NaN: unknown)."""
+    """One detected damage: location and level with their standard deviations (NaN: unknown),
+    the candidates consistent with it and those where two parts of it may lie."""
 
     location: float
     level: float
     location_std: float = math.nan
     level_std: float = math.nan
+    consistent_locations: Sequence[float] = ()
+    split_locations: Sequence[float] = ()
 
 
 @dataclass(frozen=True)
@@ -154,6 +166,12 @@ def identifiable_regions(locations: Sequence[float], identifiable: Sequence[bool
     return regions
 
 
+def _runs(candidates: np.ndarray, chosen: Sequence[float]) -> list[tuple[float, float]]:
+    """Runs of the ``chosen`` candidates along x, each widened by half the spacing."""
+    picked = {round(float(v), 9) for v in chosen if is_finite_number(v)}
+    return identifiable_regions(candidates, [round(float(v), 9) in picked for v in candidates])
+
+
 def _finite_pairs(source: str, problems: ProblemLog, pairs, what: str) -> list:
     good = [pair for pair in pairs if all(map(is_finite_number, pair))]
     if len(good) < len(pairs):
@@ -216,6 +234,11 @@ def log_damage_map(recording: rr.RecordingStream, snapshot: DamageMapSnapshot, *
         bar((d.location - d.location_std, d.level), (d.location + d.location_std, d.level)))
         if strip is not None]
     regions = identifiable_regions(x, [c[3] for c in candidates])
+    # each found damage's runs of consistent candidates at its level, of split ones at half
+    places = [[(start, d.level), (stop, d.level)]
+              for d in damages for start, stop in _runs(x, d.consistent_locations)]
+    splits = [[(start, d.level / 2), (stop, d.level / 2)]
+              for d in damages for start, stop in _runs(x, d.split_locations)]
 
     axes.include([(0.0, 0.0), (1.0, 0.0)])  # the panel spans x in [0, 1]
     axes.include([(c[0], c[1]) for c in candidates] + [p for s, _ in error_bars for p in s]
@@ -244,6 +267,11 @@ def log_damage_map(recording: rr.RecordingStream, snapshot: DamageMapSnapshot, *
         show_labels=True) if damages else None)
     _log_or_clear(recording, DAMAGE_MAP_FOUND_BARS, rr.LineStrips2D(
         found_bars, colors=[DAMAGED_COLOR], radii=[2.0 * BAR_RADIUS]) if found_bars else None)
+    for path, runs, color in ((DAMAGE_MAP_FOUND_PLACES, places, PLACES_COLOR),
+                              (DAMAGE_MAP_FOUND_SPLITS, splits, SPLIT_COLOR)):
+        # no labels: one per run crowded the found damages' own (the view's name says)
+        _log_or_clear(recording, path, rr.LineStrips2D(
+            runs, colors=[color], radii=[PLACES_RADIUS], draw_order=-4.0) if runs else None)
     _log_or_clear(recording, DAMAGE_MAP_TRUTH, rr.Points2D(
         truth, colors=[HEALTHY_COLOR], radii=[MARKER_RADIUS],
         labels=[f"truth {_pct(level)} at x = {xt:.4g}" for xt, level in truth],

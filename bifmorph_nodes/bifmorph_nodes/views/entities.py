@@ -109,6 +109,12 @@ DAMAGE_MAP_FOUND = "damage_map/found"
 DAMAGE_MAP_FOUND_BARS = "damage_map/found/error_bars"
 
 
+DAMAGE_MAP_FOUND_PLACES = "damage_map/found/consistent_locations"
+
+
+DAMAGE_MAP_FOUND_SPLITS = "damage_map/found/split_locations"
+
+
 DAMAGE_MAP_TRUTH = "damage_map/truth"
 
 

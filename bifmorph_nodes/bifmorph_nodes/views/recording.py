@@ -116,15 +116,22 @@ def blueprint() -> rrb.Blueprint:
             rrb.Vertical(
                 plot("panel deflection w(x)", PANEL),
                 plot("damage map along x: stations (white), level +- sd (blue: identifiable, "
-                     "band), found (red), truth (green)", DAMAGE_MAP),
+                     "band), found (red; red band: where it may be; orange band at half its "
+                     "level: where two parts of it may be), truth (green)", DAMAGE_MAP),
                 rrb.BarChartView(name="damage estimate 1 - S_r along x (blue: identifiable, "
                                  "red: best)", origin=f"/{DAMAGE}",
                                  plot_legend=rrb.PlotLegend(visible=False)),
                 rrb.TextLogView(name="events", origin=f"/{EVENTS}"),
+                row_shares=[2, 3, 2, 2],
             ),
             column_shares=[2, 3, 2],
         ),
-        collapse_panels=False,
+        # the views get the room: the blueprint tree and the selection panel took a third
+        # of a 1600 x 1000 window, the streams under the timeline a fifth of its height
+        # (each opens again from the viewer's buttons; the timeline bar stays)
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed"),
     )
 
 
