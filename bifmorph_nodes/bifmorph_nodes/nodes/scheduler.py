@@ -128,7 +128,7 @@ SWEEP_FIELDS = (
 #: The cross-field rules of SweepConfig, in words for ``ros2 param describe`` (a range's
 #: ends are fixed numbers; these move with another parameter).
 SWEEP_CONSTRAINTS = {
-    "jump_amplitude": "> 0 and < amplitude_limit",
+    "jump_amplitude": "> rest_amplitude and pitchfork_rest_amplitude, < amplitude_limit",
     "amplitude_limit": "> jump_amplitude",
     "rest_amplitude": "in (0, jump_amplitude)",
 }
