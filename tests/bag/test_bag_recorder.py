@@ -20,11 +20,16 @@ import yaml
 from bag_samples import all_types, sample, topic_of
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
+from bifmorph_msgs.msg import LoopLease, PlantStatus, SchedulerStatus
 from bifmorph_nodes.bag.qos import load_profiles
 from bifmorph_nodes.bag.reader import BagError, open_bag
+from bifmorph_nodes.nodes.plant import PlantNode
 from bifmorph_nodes.nodes.recorder import message_class
+from bifmorph_nodes.nodes.scheduler import SchedulerNode
+from bifmorph_nodes.ros import topics
 
 HERE = Path(__file__).resolve().parent
 SENSOR = "bifmorph_msgs/msg/SensorSample"
@@ -189,3 +194,45 @@ def test_recorder_refuses_an_existing_bag_with_one_line(node_process, tmp_path):
     assert recorder.returncode == 2
     lines = [line for line in recorder.log().splitlines() if line.strip()]
     assert len(lines) == 1 and "exists and is not empty" in lines[0], recorder.log()
+
+
+def test_a_stalled_recorder_loses_none_of_the_state_the_loop_publishes(
+        node_process, ros_context, tmp_path):
+    # the lease and both statuses go out every 30-50 samples; a recorder that stops
+    # (a loaded machine) past its transport queue (512 samples) must get the rest
+    # again from the writers, with the QoS the plant and the scheduler publish them with
+    kinds = {f"/{topics.LEASE}": LoopLease, f"/{topics.PLANT_STATUS}": PlantStatus,
+             f"/{topics.SCHEDULER_STATUS}": SchedulerStatus}
+    offered = {}
+    for node_class in (PlantNode, SchedulerNode):
+        node = node_class()
+        offered.update({p.topic_name: p.qos_profile for p in node.publishers
+                        if p.topic_name in kinds})
+        node.destroy_node()
+    assert offered.keys() == kinds.keys()
+    recorder = start_recorder(node_process, tmp_path, include="|".join(kinds))
+    writer = Node("state_writer")
+    publishers = {topic: writer.create_publisher(kinds[topic], topic, qos)
+                  for topic, qos in offered.items()}
+    deadline = time.monotonic() + 20.0
+    while any(p.get_subscription_count() < 1 for p in publishers.values()):
+        assert time.monotonic() < deadline, recorder.log()
+        time.sleep(0.05)
+    count = 600  # of each: three times the queue a stopped reader holds
+    os.kill(recorder.pid, signal.SIGSTOP)
+    try:
+        for step in range(count):
+            publishers[f"/{topics.LEASE}"].publish(LoopLease(answer_before=step))
+            publishers[f"/{topics.PLANT_STATUS}"].publish(PlantStatus(step=step))
+            publishers[f"/{topics.SCHEDULER_STATUS}"].publish(SchedulerStatus(b_index=step))
+        time.sleep(0.5)
+    finally:
+        os.kill(recorder.pid, signal.SIGCONT)
+    time.sleep(3.0)  # the recorder asks the writers for what it missed
+    assert recorder.interrupt(timeout=10.0) == 0
+    writer.destroy_node()
+    got = recorded(tmp_path / "bag")
+    assert [m.answer_before for m in got[f"/{topics.LEASE}"]] == list(range(count))
+    assert [m.step for m in got[f"/{topics.PLANT_STATUS}"]] == list(range(count))
+    assert [m.b_index for m in got[f"/{topics.SCHEDULER_STATUS}"]] == list(range(count))
+    assert re.search(r"finished: \d+ messages, 0 dropped", recorder.log()), recorder.log()

@@ -235,7 +235,7 @@ class PlantNode(Node):
         self._clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
         self._shape_pub = self.create_publisher(DeflectionShape, topics.SHAPE, topics.MONITOR_QOS)
         self._status_pub = self.create_publisher(PlantStatus, topics.PLANT_STATUS,
-                                                 topics.LATCHED_QOS)
+                                                 topics.LATCHED_STREAM_QOS)
         # the monitor's batched trace (trace.py): one message per trace_batch answered samples
         self._trace = TraceBuffer(cfg["trace_batch"], cfg["control_period"]) \
             if cfg["trace_batch"] else None
@@ -362,7 +362,7 @@ class PlantNode(Node):
         unmatched = [topic for topic, publisher, offer in (
                          (topics.SENSOR, self._sample_pub, topics.LOOP_QOS),
                          (topics.CLOCK, self._clock_pub, topics.CLOCK_QOS),
-                         (topics.PLANT_STATUS, self._status_pub, topics.LATCHED_QOS))
+                         (topics.PLANT_STATUS, self._status_pub, topics.LATCHED_STREAM_QOS))
                      if publisher.get_subscription_count() < self._compatible_readers(topic, offer)]
         if unmatched:
             missing.append(f"the subscribers of {', '.join(unmatched)} to match")

@@ -236,8 +236,9 @@ class SchedulerNode(Node):
         self._point_pub = self.create_publisher(BoundaryPoint, topics.BOUNDARY,
                                                 topics.BOUNDARY_QOS)
         self._status_pub = self.create_publisher(SchedulerStatus, topics.SCHEDULER_STATUS,
-                                                 topics.LATCHED_QOS)
-        self._lease_pub = self.create_publisher(LoopLease, topics.LEASE, topics.LATCHED_QOS)
+                                                 topics.LATCHED_STREAM_QOS)
+        self._lease_pub = self.create_publisher(LoopLease, topics.LEASE,
+                                                topics.LATCHED_STREAM_QOS)
         self._lockstep = True  # until the plant says it runs in real time
         self._leased_at = None  # the sample the last lease was granted on
         # the first lease goes out with the first sample analysed: a controller that

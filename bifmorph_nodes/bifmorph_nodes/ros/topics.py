@@ -47,6 +47,18 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
+#: Latched state that changes with the loop: the lease (one per ~30 samples) and
+#: the plant's and the scheduler's status (one per 50). Late joiners get it as
+#: with LATCHED_QOS, and readers that want only the latest value subscribe with
+#: LATCHED_QOS. The writer keeps the last 1000 (7 s of a 4000 steps/s loop) because a
+#: reliable writer can resend only what it keeps: a reader process stalled
+#: past its transport queue (Fast DDS shared memory: 512 samples of all topics)
+#: gets the rest from the writer's history, which at depth 1 holds only the
+#: newest (a recorder on two loaded cores lost 111 such messages).
+LATCHED_STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
 #: Boundary points are the product of a run: every one is kept for late
 #: joiners (a restarted detector recovers all points from the scheduler).
 BOUNDARY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
