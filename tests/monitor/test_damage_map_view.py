@@ -15,11 +15,11 @@ import pytest
 from conftest import rrd_rows, verify_rrd
 from rerun.chunk import RrdReader
 
+from bifmorph_nodes.core.identification.map_result import FoundDamage
 from bifmorph_nodes.views import buffers, entities, monitor_views
 from bifmorph_nodes.views import recording as sinks
 from bifmorph_nodes.views.damage_map import (
     DamageMapSnapshot,
-    MapDamage,
     identifiable_regions,
 )
 
@@ -30,9 +30,10 @@ LEVELS = (0.004, 0.098, 0.0, 0.203, 0.0, 0.001, 0.02)
 STDS = (0.03, 0.006, 0.004, 0.005, 0.004, 0.006, 0.03)
 FLAGS = (False, True, True, True, True, True, False)
 STATIONS = (0.25, 0.5, 0.75)
-FOUND = (MapDamage(0.25, 0.098, 0.0125, 0.006, consistent_locations=(0.25, 0.375),
-                   split_locations=(0.125, 0.375, 0.5)),
-         MapDamage(0.5, 0.203, 0.0, 0.005, consistent_locations=(0.5,)))
+FOUND = (FoundDamage(location=0.25, location_std=0.0125, level=0.098, level_std=0.006,
+                     consistent_locations=(0.25, 0.375), split_locations=(0.125, 0.375, 0.5)),
+         FoundDamage(location=0.5, location_std=0.0, level=0.203, level_std=0.005,
+                     consistent_locations=(0.5,)))
 TRUTH = ((0.25, 0.10), (0.5, 0.20))
 
 
@@ -126,7 +127,8 @@ def test_a_later_map_without_truth_or_damage_clears_them(tmp_path):
 def test_malformed_values_are_skipped_and_reported_once(tmp_path):
     bad = DamageMapSnapshot(locations=(0.25, math.nan, 0.5), levels=(0.1, 0.0, 0.0, 0.3),
                             level_std=(0.01, 0.01, math.nan), identifiable=(True, True, True),
-                            stations=(0.5, math.inf), damages=(MapDamage(math.nan, 0.1),))
+                            stations=(0.5, math.inf),
+                            damages=(FoundDamage(math.nan, math.nan, 0.1, math.nan, ()),))
     path, reports = record(tmp_path, bad, bad)
     kinds = " | ".join(reports)
     for kind in ("mismatched array lengths", "non-finite location or level",

@@ -71,13 +71,14 @@ from ..core.validation import (
     require_sorted_finite,
 )
 from ..ros import topics
+from ..ros.conversions import found_damage_from_msg
 from ..ros.node_main import exit_after
 from ..ros.panel_parameters import PANEL_ROWS, panel_parameter_specs, panel_parameters
 from ..ros.parameters import ParameterSpec, ParameterTable
 from ..ros.wire import COMMAND, SAMPLE
 from ..views.boundary_jobs import BoundaryJobs, BoundaryRequest
 from ..views.buffers import ProblemLog
-from ..views.damage_map import DamageMapSnapshot, MapDamage
+from ..views.damage_map import DamageMapSnapshot
 from ..views.entities import MONITOR_EVENTS, DisplayScales
 from ..views.monitor_views import (
     DamageSnapshot,
@@ -293,12 +294,7 @@ def damage_map_from_msg(msg: DamageMap) -> DamageMapSnapshot:
         locations=tuple(msg.locations), levels=tuple(msg.levels),
         level_std=tuple(msg.level_std), identifiable=tuple(msg.identifiable),
         stations=tuple(msg.stations),
-        damages=tuple(MapDamage(location=d.location, level=d.level,
-                                location_std=d.location_std, level_std=d.level_std,
-                                consistent_locations=tuple(d.consistent_locations),
-                                # absent from maps recorded before the field
-                                split_locations=tuple(getattr(d, "split_locations", ())))
-                      for d in msg.damages),
+        damages=tuple(found_damage_from_msg(d) for d in msg.damages),
         scenario=msg.scenario)
 
 

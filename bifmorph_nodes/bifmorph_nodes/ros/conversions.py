@@ -207,6 +207,15 @@ def damage_map_to_msg(result: DamageMapResult, *, scenario: str,
     return msg
 
 
+def found_damage_from_msg(msg: FoundDamageMsg) -> FoundDamage:
+    """The :class:`FoundDamage` of one ``FoundDamage`` message (also of a recorded one)."""
+    return FoundDamage(
+        location=msg.location, location_std=msg.location_std, level=msg.level,
+        level_std=msg.level_std, consistent_locations=tuple(msg.consistent_locations),
+        # absent from bags recorded before the field
+        split_locations=tuple(getattr(msg, "split_locations", ())))
+
+
 def damage_map_from_msg(msg: DamageMapMsg) -> DamageMapResult:
     """The :class:`DamageMapResult` a ``STATUS_OK`` ``DamageMap`` message carries.
 
@@ -222,12 +231,7 @@ def damage_map_from_msg(msg: DamageMapMsg) -> DamageMapResult:
         locations=tuple(msg.locations), levels=tuple(msg.levels),
         level_std=tuple(msg.level_std), identifiable=tuple(bool(x) for x in msg.identifiable),
         identifiable_level_std=msg.identifiable_level_std,
-        damages=tuple(FoundDamage(
-            location=d.location, location_std=d.location_std, level=d.level,
-            level_std=d.level_std, consistent_locations=tuple(d.consistent_locations),
-            # absent from bags recorded before the field
-            split_locations=tuple(getattr(d, "split_locations", ())))
-            for d in msg.damages),
+        damages=tuple(found_damage_from_msg(d) for d in msg.damages),
         damage_detected=msg.damage_detected, stations=tuple(msg.stations),
         points_used=msg.points_used, chi2=msg.chi2, dof=msg.dof,
         fit_probability=msg.fit_probability,

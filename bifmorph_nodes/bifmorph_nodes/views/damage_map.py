@@ -22,13 +22,13 @@ map as it was. Malformed values are skipped, counted by the
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import rerun as rr
 
+from ..core.identification.map_result import FoundDamage
 from .axes import PlotAxes
 from .buffers import ProblemLog, common_length
 from .entities import (
@@ -72,19 +72,6 @@ CROSS_FRACTION = 0.4
 
 
 @dataclass(frozen=True)
-class MapDamage:
-    """One detected damage: location and level with their standard deviations (NaN: unknown),
-    the candidates consistent with it and those where two parts of it may lie."""
-
-    location: float
-    level: float
-    location_std: float = math.nan
-    level_std: float = math.nan
-    consistent_locations: Sequence[float] = ()
-    split_locations: Sequence[float] = ()
-
-
-@dataclass(frozen=True)
 class DamageMapSnapshot:
     """What the damage-map view shows (plain values; the fields of the detector's map).
 
@@ -98,7 +85,7 @@ class DamageMapSnapshot:
         Whether the map resolves the level at each candidate.
     stations : sequence of float
         Positions of the stations whose points the map fuses.
-    damages : sequence of MapDamage
+    damages : sequence of FoundDamage
         The damages the detector reports (empty: none found).
     truth : sequence of (location, level)
         The true damages when known (a scenario); empty when not known.
@@ -111,7 +98,7 @@ class DamageMapSnapshot:
     level_std: Sequence[float] = ()
     identifiable: Sequence[bool] = ()
     stations: Sequence[float] = ()
-    damages: Sequence[MapDamage] = ()
+    damages: Sequence[FoundDamage] = ()
     truth: Sequence[tuple[float, float]] = ()
     scenario: str = ""
 
