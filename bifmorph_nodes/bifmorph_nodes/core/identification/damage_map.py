@@ -297,6 +297,8 @@ class DamageMapper(LocationProfiles):
         self._obs = station_observations(points)
         # (stage, damage count, message) of every failed model solve
         self._failures: list[tuple[str, int, str]] = []
+        # {(id(fit), damage): (fit, profile, supports)}: LocationProfiles._linear_profile
+        self._linear_profiles: dict = {}
         healthy_levels = np.zeros(len(self.locations))
         pairs = [self.model.predict(o.station, o.kind, o.b, healthy_levels) for o in self._obs]
         a0 = np.array([p[0] for p in pairs])

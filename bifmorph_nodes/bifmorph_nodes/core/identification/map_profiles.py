@@ -1,8 +1,9 @@
 """Where the damages of a map fit may be: location profiles, joint moves and splits.
 
 The uncertainty part of :class:`.damage_map.DamageMapper` (a mixin: its methods use the
-mapper's weighted observations ``_a``, ``_a0``, ``_s``, ``_sw``, ``_w`` and its
-``_refine`` and ``_linear_fits``):
+mapper's weighted observations ``_a``, ``_a0``, ``_s``, ``_sw``, ``_w``, its
+``_refine`` and ``_linear_fits``, and the profile cache ``_linear_profiles`` that
+each ``fit`` empties):
 
 - the **profile** of a damage: the chi-square with the damage moved to every
   candidate, the others' levels refitted and their locations re-chosen nearby;
@@ -108,6 +109,28 @@ class LocationProfiles:
             ``{candidate: (support, levels)}`` of the best placement of the others.
         """
         own = fit.support[k]
+        # computed once per fit and damage: _moved's last pass profiles every damage of
+        # the fit it returns unchanged, and _found_damage profiles that fit again; the fit
+        # is kept with its profile, so its id stays unique
+        key = (id(fit), k)
+        if key not in self._linear_profiles:
+            self._linear_profiles[key] = (fit, *self._linear_profile(fit, k))
+        _, linear, supports = self._linear_profiles[key]
+        profile = linear.copy()
+        threshold = self._threshold(fit)
+        window = [j for j in np.argsort(profile, kind="stable")
+                  if profile[j] - fit.chi2 <= PROFILE_WINDOW * threshold and j != own]
+        for j in window[:refits]:
+            support, levels = supports[int(j)]
+            try:
+                profile[j] = self._refine(support, levels, PROFILE_GAUSS_NEWTON_STEPS).chi2
+            except ConvergenceError as error:
+                self._failures.append(("profile", len(fit.support), str(error)))
+        return profile, supports
+
+    def _linear_profile(self, fit: MapFit, k: int):
+        """The linearized part of :meth:`_profile`: chi2 and placements at every candidate."""
+        own = fit.support[k]
         others = [j for i, j in enumerate(fit.support) if i != k]
         correction = fit.predicted - self._a0 - self._s @ fit.levels
         target = (self._a - self._a0 - correction) * self._w
@@ -126,15 +149,6 @@ class LocationProfiles:
                 if float(norm) ** 2 < profile[j]:
                     profile[j], supports[j] = float(norm) ** 2, (support, levels)
         profile[own], supports[own] = fit.chi2, (fit.support, fit.levels[list(fit.support)])
-        threshold = self._threshold(fit)
-        window = [j for j in np.argsort(profile, kind="stable")
-                  if profile[j] - fit.chi2 <= PROFILE_WINDOW * threshold and j != own]
-        for j in window[:refits]:
-            support, levels = supports[int(j)]
-            try:
-                profile[j] = self._refine(support, levels, PROFILE_GAUSS_NEWTON_STEPS).chi2
-            except ConvergenceError as error:
-                self._failures.append(("profile", len(fit.support), str(error)))
         return profile, supports
 
     def _moved(self, fit: MapFit) -> MapFit:
