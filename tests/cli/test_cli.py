@@ -333,3 +333,16 @@ def test_subprocess_exit_code_and_one_line_message():
     assert result.returncode == 2 and result.stdout == ""
     assert result.stderr.strip() == ("bifmorph boundary: error: --sensor-location: x_s "
                                      "(sensor_location) must lie in (0, 1), got 1.5")
+
+
+def test_a_reader_that_leaves_early_ends_the_command_quietly(tmp_path):
+    # `bifmorph plan ... | head -1`: the pipe closes before the table is printed
+    command = [sys.executable, "-c", "import sys; from bifmorph_nodes.cli import main; "
+               "sys.exit(main())", "plan", "--at", "0.25", "0.5", "--budget", "2",
+               "--b-grid", "0", "--sections", "20", "--output", str(tmp_path / "plan.yaml"),
+               "--plot", str(tmp_path / "plan.png")]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    process.stdout.close()  # before the interpreter is even up
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 141 and stderr == b"", stderr.decode()
+    assert (tmp_path / "plan.yaml").exists()  # the work before the output is done

@@ -2,12 +2,15 @@
 
 Each subcommand lives in its own module of this package and exposes
 ``register(subparsers)``, which adds its parser with ``func=run``. Errors in
-the user's input exit with code 2 and a one-line message.
+the user's input exit with code 2 and a one-line message; a reader of the
+output that leaves early (``bifmorph plan ... | head``) ends it quietly with 141,
+as a shell filter killed by SIGPIPE does.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from ..core.validation import BifmorphError, ParameterError
@@ -42,6 +45,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # stdout to /dev/null: the interpreter's last flush would fail on the pipe again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":
