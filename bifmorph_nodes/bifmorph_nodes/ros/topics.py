@@ -42,7 +42,11 @@ LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
 
 #: Latest-value state (gains, status, estimates): a node that (re)starts late
 #: gets the last value at once, e.g. a restarted controller gets the current
-#: gains and a restarted detector the last estimate.
+#: gains and a restarted detector the last estimate. The gains' writer keeps
+#: only that one: a history would reach a rejoining controller as a burst that
+#: its executor interleaves with samples, answering some with old gains and
+#: kicks. Gains change ~1100 samples apart or more, so a recorder loses one only
+#: when it stalls across two (and counts it).
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
