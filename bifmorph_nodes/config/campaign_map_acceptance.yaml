@@ -18,15 +18,8 @@ groups:
     # (README, Campaigns: the damage map)
     noise: [0.0]
     station_fraction: 0.0      # locations uniform over the panel ("anywhere")
-    # the scheduler entries of
-    #   bifmorph plan --stations 5 --period 0.001 --output plan.yaml
-    # (7 pitchfork points, worst level sd 0.00137, cost 20 of 20); `plan: plan.yaml`
-    # reads such a file instead (relative to this spec)
-    plan:
-      stations: [0.1, 0.1, 0.3, 0.35, 0.4, 0.4, 0.9]
-      b_values: [-10.0, 10.0, 10.0, 10.0, -5.0, 10.0, -10.0]
-      kinds: [pitchfork, pitchfork, pitchfork, pitchfork, pitchfork, pitchfork, pitchfork]
-      tolerances: [0.001, 0.0005, 0.00025, 0.001, 0.00025, 0.00025, 0.00025]
-      expected_a: [363.0856073929038, 170.82382721691542, 12.416699335737935,
-                   10.417065842630604, 44.646665419920815, 10.808306782893302,
-                   180.73298500577062]
+    # the demo's plan, written by
+    #   bifmorph plan --stations 5 --period 0.001 --output config/plan_demo.yaml
+    # (8 pitchfork points at stations 0.1, 0.35, 0.75, 0.9, 0.95; worst level sd 0.00285
+    # with the map's model error; cost 20 of 20); the path is relative to this spec
+    plan: plan_demo.yaml

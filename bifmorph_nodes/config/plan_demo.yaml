@@ -1,15 +1,15 @@
 # Shipped plan of `bifmorph demo`'s damage map, written by
 #   bifmorph plan --stations 5 --period 0.001 --output config/plan_demo.yaml
 # bifmorph plan: pitchfork points; criterion: minimax CRB of the level with a
-# chi2 separation test; worst level sd 0.001368, cost 20 of 20
+# chi2 separation test, map model error 0.0001; worst level sd 0.002848, cost 20 of 20
 plant:
   ros__parameters:
     stations:
     - 0.1
-    - 0.3
     - 0.35
-    - 0.4
+    - 0.75
     - 0.9
+    - 0.95
     sensor_location: 0.1
     actuator_location: 0.1
 scheduler:
@@ -17,20 +17,23 @@ scheduler:
     stations:
     - 0.1
     - 0.1
-    - 0.3
+    - 0.1
     - 0.35
-    - 0.4
-    - 0.4
+    - 0.35
+    - 0.75
     - 0.9
+    - 0.95
     b_values:
     - -10.0
+    - 5.0
     - 10.0
-    - 10.0
-    - 10.0
-    - -5.0
+    - 5.0
     - 10.0
     - -10.0
+    - -10.0
+    - -10.0
     kinds:
+    - pitchfork
     - pitchfork
     - pitchfork
     - pitchfork
@@ -41,16 +44,18 @@ scheduler:
     tolerances:
     - 0.001
     - 0.0005
+    - 0.0005
+    - 0.00025
+    - 0.00025
+    - 0.0005
     - 0.00025
     - 0.001
-    - 0.00025
-    - 0.00025
-    - 0.00025
     expected_a:
     - 363.0856073929038
+    - 218.88927226091255
     - 170.82382721691542
-    - 12.416699335737935
+    - 24.014604246710547
     - 10.417065842630604
-    - 44.646665419920815
-    - 10.808306782893302
+    - 39.015880977363885
     - 180.73298500577062
+    - 791.6344667388015

@@ -25,6 +25,7 @@ from bifmorph_nodes.tools.campaign.map_summary import (
 from bifmorph_nodes.tools.campaign.scenario import run_scenario
 from bifmorph_nodes.tools.campaign.spec import load_spec
 from bifmorph_nodes.tools.campaign.summary import summarize
+from bifmorph_nodes.tools.launcher import config_path
 
 PLAN = {"stations": [0.1, 0.1, 0.3], "b_values": [-10.0, 10.0, 10.0],
         "kinds": ["pitchfork"], "tolerances": [0.001], "expected_a": [363.1, 170.8, 12.4]}
@@ -40,6 +41,16 @@ def test_a_plan_group_runs_the_plans_entries_on_one_section_damages_of_5_to_30_p
     assert all(d.width_sections == 1 and 0.05 <= d.level <= 0.3 for d in damages)
     # anywhere: not only on the station nodes
     assert sum(min(abs(d.location - x) for x in (0.1, 0.3)) > 0.05 for d in damages) > 10
+
+
+def test_the_map_acceptance_spec_runs_the_demos_plan():
+    # one shipped plan: the demo's map and the acceptance campaign run the same points
+    spec = load_spec(config_path("campaign_map_acceptance.yaml"))
+    demo = yaml.safe_load(config_path("plan_demo.yaml").read_text())
+    entries = demo["scheduler"]["ros__parameters"]
+    (group,) = spec.groups
+    assert group["plan"] == entries and group["control_period"] == 0.001
+    assert {s.plan == entries for s in spec.scenarios()} == {True}
 
 
 def test_a_plan_is_read_from_a_bifmorph_plan_file_next_to_the_spec(tmp_path):

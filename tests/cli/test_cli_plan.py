@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from bifmorph_nodes.cli import main
-from bifmorph_nodes.core.identification.planner import sigma_of
+from bifmorph_nodes.core.identification.damage_map import MAP_MODEL_ERROR
 from bifmorph_nodes.core.models.panel import PanelParameters
 from bifmorph_nodes.core.models.stations import station_plant
 from bifmorph_nodes.nodes.scheduler import configured_legs
@@ -48,7 +48,9 @@ def test_plan_writes_the_parameter_file_and_the_plot(tmp_path, capsys):
         gain = plant.output_matrix @ np.linalg.solve(plant.stiffness_operator.toarray(),
                                                      plant.input_vector)
         assert a == pytest.approx(-(1 + b * gain[1]) / gain[0], rel=1e-9)
-        assert point["sigma"] == pytest.approx(sigma_of(a, tol))
+        # the sweep's 95 % bracket and the map's model error, in quadrature
+        assert point["sigma"] == pytest.approx(np.hypot(tol / (2 * 1.959964), MAP_MODEL_ERROR)
+                                               * abs(a), rel=1e-6)
     sd = np.array([np.inf if v is None else v for v in report["level_sd"]])
     assert np.isfinite(sd).sum() >= 0.8 * len(sd)
 

@@ -1,9 +1,10 @@
 """Pairs of damages on the full panel (m = 80): search, selection and honest uncertainties.
 
 The points are exact boundary points of the damaged panel (the model's own, no noise)
-at the planner's 5-station plan (`bifmorph plan --stations 5 --period 0.001`, the map
-campaign's: 7 points), with the sigma of a point swept to a tolerance of 2.5e-4. The
-pairs come from the seed-1616 map campaign, where the map had reported them wrongly:
+at the 5-station plan the planner wrote before it counted the map's model error (`bifmorph
+plan --stations 5 --period 0.001` then, the seed-1616 map campaign's: 7 points), with the
+sigma of a point swept to a tolerance of 2.5e-4. The pairs come from the seed-1616 map
+campaign, where the map had reported them wrongly:
 
 - scenario 97 (22 % at 0.240 and 29 % at 0.206): one damage would need a level past
   the fit's 0.5, and the search stopped at "no plausible support of 1 damage";

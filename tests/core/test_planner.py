@@ -15,7 +15,9 @@ import pytest
 from bifmorph_nodes.core.analysis.boundary import pitchfork_point
 from bifmorph_nodes.core.analysis.stability import CONTINUOUS
 from bifmorph_nodes.core.analysis.station_boundary import level_sensitivities, static_pitchfork
+from bifmorph_nodes.core.identification.damage_map import MAP_MODEL_ERROR, DamageMapper
 from bifmorph_nodes.core.identification.planner import (
+    DEFAULT_LOOP,
     REFERENCE_LEVEL,
     SEPARATION_CHI2,
     bound_profile,
@@ -24,6 +26,10 @@ from bifmorph_nodes.core.identification.planner import (
     plan_interrogation,
     point_cost,
     sigma_of,
+)
+from bifmorph_nodes.core.identification.station_predictions import (
+    PanelBoundaryModel,
+    StationObservation,
 )
 from bifmorph_nodes.core.models.panel import PanelParameters
 from bifmorph_nodes.core.models.stations import station_plant
@@ -51,8 +57,32 @@ def test_static_pitchfork_equals_the_eigenvector_route():
 
 def test_noise_and_cost_model():
     # tolerance 1e-3 is a 95 % bracket of width 0.1 % of |a|: sigma = 0.0255 % (issue: 0.02-0.05 %)
-    assert sigma_of(-400.0, 1e-3) / 400.0 == pytest.approx(1e-3 / 3.92, rel=1e-3)
+    assert sigma_of(-400.0, 1e-3, model_error=0.0) / 400.0 == pytest.approx(1e-3 / 3.92, rel=1e-3)
+    # the map's model error adds in quadrature: at 2.5e-4 it outweighs the sweep's 6.4e-5
+    assert sigma_of(-400.0, 2.5e-4) / 400.0 == pytest.approx(np.hypot(2.5e-4 / 3.92,
+                                                                      MAP_MODEL_ERROR), rel=1e-3)
     assert point_cost(1e-3) == 1.0 and point_cost(2.5e-4) == 4.0
+
+
+def test_the_bound_is_the_level_sd_the_map_reports(space):
+    # the map's sd at every candidate for a healthy panel's exact points is the known-location
+    # bound of its own weights (the model error included), from the sampled loop's
+    # eigen-sensitivities instead of the planner's statics; a planner without the model
+    # error promised 1.3-1.8x less than this map reports
+    plan = plan_interrogation(space=space, station_count=3, budget=12)
+    model = PanelBoundaryModel(PanelParameters(), DEFAULT_LOOP)
+    healthy = np.zeros(len(model.locations))
+    points = [StationObservation(station=p.station, kind=p.kind, b=p.b,
+                                 a=model.predict(p.station, p.kind, p.b, healthy)[0],
+                                 sigma=p.tolerance * abs(p.a) / (2 * 1.959964))
+              for p in plan.points]
+    result = DamageMapper(model).fit(points)
+    assert not result.damage_detected
+    at = [int(np.argmin(np.abs(np.array(result.locations) - x))) for x in plan.locations]
+    identifiable = plan.identifiable
+    assert identifiable.sum() >= 0.9 * len(identifiable)
+    np.testing.assert_allclose(np.array(result.level_std)[at][identifiable],
+                               plan.bounds[identifiable], rtol=0.02)
 
 
 def test_crb_matches_a_monte_carlo_of_the_linearised_fit(space):
@@ -94,7 +124,10 @@ def test_separation_is_the_misfit_of_the_best_other_location(space):
     assert np.isfinite(bounds[j]) == (separation[j] >= SEPARATION_CHI2)
 
 
-def test_five_stations_make_every_section_identifiable(space):
+def test_five_stations_make_every_section_identifiable():
+    # the end candidates (x = 0.025, 0.975) need a station near their end: with the map's
+    # model error in the sigma, none of the coarse grid's tells them from their neighbours
+    space = design_space(station_grid=(0.05, *STATION_GRID, 0.95), b_grid=B_GRID)
     plan = plan_interrogation(space=space, station_count=5, budget=20)
     assert len(plan.stations) <= 5
     assert plan.identifiable.all() and np.isfinite(plan.worst_bound)

@@ -16,6 +16,7 @@ import numpy as np
 import yaml
 
 from ..core.analysis.stability import SampledLoop
+from ..core.identification.damage_map import MAP_MODEL_ERROR
 from ..core.identification.planner import (
     DEFAULT_B_GRID,
     DEFAULT_STATION_GRID,
@@ -54,6 +55,9 @@ def register(subparsers) -> None:
     parser.add_argument("--resolution", type=float, default=LOCATION_RESOLUTION,
                         help="locations closer than this need not be told apart "
                              "(default %(default)s)")
+    parser.add_argument("--model-error", type=float, default=MAP_MODEL_ERROR, metavar="E",
+                        help="the map's relative model error, added to each point's sigma "
+                             "(the detector's map_model_error; default %(default)s)")
     parser.add_argument("--output", type=Path, default=Path("plan.yaml"),
                         help="parameter file to write (default %(default)s)")
     parser.add_argument("--plot", type=Path, default=Path("plan.png"),
@@ -77,19 +81,21 @@ def run(args) -> int:
                               budget=args.budget, loop=loop, station_grid=grid,
                               b_grid=sorted(args.b_grid), tolerances=args.tolerances,
                               reference_level=args.reference_level,
-                              resolution=args.resolution)
+                              resolution=args.resolution, model_error=args.model_error)
     write_parameters(plan, args.output)
     plot_bounds(plan, args.plot)
     if args.json:
         print(dump_json({
             "stations": list(plan.stations), "cost": plan.cost, "budget": plan.budget,
+            "model_error": plan.model_error,
             "points": [vars(p) for p in plan.points],
             "locations": plan.locations.tolist(), "level_sd": plan.bounds.tolist(),
             "separation_chi2": plan.separation.tolist(),
             "output": str(args.output), "plot": str(args.plot)}))
         return 0
     print(f"plan: {len(plan.points)} pitchfork points at stations "
-          f"{', '.join(f'{x:g}' for x in plan.stations)}; cost {plan.cost:g} of {plan.budget:g}")
+          f"{', '.join(f'{x:g}' for x in plan.stations)}; cost {plan.cost:g} of {plan.budget:g}; "
+          f"sigma includes the map's model error {plan.model_error:g}")
     print(format_table(["station", "b", "a*", "tolerance", "sigma"],
                        [[f"{p.station:g}", f"{p.b:g}", f"{p.a:.5g}", f"{p.tolerance:g}",
                          f"{p.sigma:.3g}"] for p in plan.points]))
@@ -108,8 +114,8 @@ def run(args) -> int:
 def write_parameters(plan, path: Path) -> None:
     """The plant/scheduler ROS parameter file of the plan."""
     header = ("# bifmorph plan: pitchfork points; criterion: minimax CRB of the level with a\n"
-              f"# chi2 separation test; worst level sd {plan.worst_bound:.4g}, cost "
-              f"{plan.cost:g} of {plan.budget:g}\n")
+              f"# chi2 separation test, map model error {plan.model_error:g}; worst level sd "
+              f"{plan.worst_bound:.4g}, cost {plan.cost:g} of {plan.budget:g}\n")
     Path(path).write_text(header + yaml.safe_dump(plan.parameters(), sort_keys=False))
 
 

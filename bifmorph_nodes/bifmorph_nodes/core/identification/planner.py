@@ -14,10 +14,14 @@ Observations
     already unstable just before it) is left out. Hopf points are not planned:
     off mid-panel they are high modes or absent.
 Noise model
-    A point swept to relative bracket width ``tol`` has
-    ``sigma = tol |a| / (2 z)``, ``z = 1.96`` (the nominal 95 % interval of
+    A point swept to relative bracket width ``tol`` is measured with
+    ``tol |a| / (2 z)``, ``z = 1.96`` (the nominal 95 % interval of
     :meth:`.observations.BoundaryObservation.from_interval`): the sweep's
-    default ``tol = 1e-3`` gives 0.026 % of ``|a|``.
+    default ``tol = 1e-3`` gives 0.026 % of ``|a|``. The map adds its model
+    error in quadrature (``model_error |a|``, the detector's ``map_model_error``,
+    :data:`.damage_map.MAP_MODEL_ERROR` = 1e-4), so the plan's sigma is
+    ``hypot(tol |a| / (2 z), model_error |a|)``: the bound is the one the map
+    reports, and a tolerance much tighter than the model error buys little.
 Cost model
     A point at ``tol`` costs ``DEFAULT_TOLERANCE / tol`` budget units (1 at the
     sweep's default): its last probes must resolve a growth rate proportional
@@ -63,6 +67,7 @@ from ..validation import (
     require_range,
     require_sorted_finite,
 )
+from .damage_map import MAP_MODEL_ERROR
 from .observations import MAX_INTERVAL_Z
 from .results import default_candidate_locations
 
@@ -89,9 +94,10 @@ FIRST_CROSSING_MARGIN = 1e-4
 SCORE_TIE = 1e-9
 
 
-def sigma_of(a: float, tolerance: float) -> float:
-    """Standard deviation of a point at ``a`` swept to relative ``tolerance``."""
-    return tolerance * abs(a) / (2.0 * MAX_INTERVAL_Z)
+def sigma_of(a: float, tolerance: float, model_error: float = MAP_MODEL_ERROR) -> float:
+    """Standard deviation of a point at ``a`` swept to relative ``tolerance``, as the map
+    weighs it: the sweep's and the relative ``model_error`` in quadrature."""
+    return math.hypot(tolerance / (2.0 * MAX_INTERVAL_Z), model_error) * abs(a)
 
 
 def point_cost(tolerance: float) -> float:
@@ -113,7 +119,7 @@ class PlannedPoint:
     a : float
         The predicted healthy point (the sweep's direction is its sign).
     sigma : float
-        Its standard deviation under the noise model.
+        Its standard deviation under the noise model (the model error included).
     kind : str
         'pitchfork'.
     """
@@ -144,6 +150,8 @@ class Plan:
         The smallest chi-square difference to a candidate farther than the resolution.
     cost, budget : float
         Budget units used and allowed.
+    model_error : float
+        The map's relative model error in every point's sigma.
     """
 
     stations: tuple[float, ...]
@@ -153,6 +161,7 @@ class Plan:
     separation: np.ndarray
     cost: float
     budget: float
+    model_error: float
 
     @property
     def identifiable(self) -> np.ndarray:
@@ -294,8 +303,13 @@ def _better(gain: tuple, best: tuple | None) -> bool:
 class _Design:
     """Chosen (station index, b index) -> tolerance, evaluated on the design space."""
 
-    def __init__(self, space: DesignSpace, reference_level: float, resolution: float):
+    def __init__(self, space: DesignSpace, reference_level: float, resolution: float,
+                 model_error: float):
         self.space, self.level, self.resolution = space, reference_level, resolution
+        self.model_error = model_error
+
+    def sigma(self, pair, tolerance: float) -> float:
+        return sigma_of(self.space.a[pair], tolerance, self.model_error)
 
     def evaluate(self, chosen: dict) -> tuple[float, float, float, float]:
         """The criterion (:func:`_score`) of a design."""
@@ -303,7 +317,7 @@ class _Design:
             return float(len(self.space.locations)), math.inf, math.inf, math.inf
         keys = sorted(chosen)
         rows = np.array([self.space.sensitivity[i, k] for i, k in keys])
-        sigma = np.array([sigma_of(self.space.a[i, k], chosen[(i, k)]) for i, k in keys])
+        sigma = np.array([self.sigma(pair, chosen[pair]) for pair in keys])
         bounds, separation = bound_profile(rows, sigma, self.space.locations,
                                            reference_level=self.level,
                                            resolution=self.resolution)
@@ -353,6 +367,7 @@ def plan_interrogation(params: PanelParameters | None = None, *, station_count: 
                        tolerances=DEFAULT_TOLERANCES, candidate_locations=None,
                        reference_level: float = REFERENCE_LEVEL,
                        resolution: float = LOCATION_RESOLUTION,
+                       model_error: float = MAP_MODEL_ERROR,
                        space: DesignSpace | None = None) -> Plan:
     """Plan stations, ``b`` values and tolerances (module docstring: model and search).
 
@@ -372,6 +387,9 @@ def plan_interrogation(params: PanelParameters | None = None, *, station_count: 
         The search grids (defaults: module constants, every second node).
     reference_level, resolution : float
         Of the separation test.
+    model_error : float
+        The map's relative model error (module docstring, noise model; the
+        detector's ``map_model_error``).
     space : DesignSpace, optional
         A precomputed design space (then ``params``, ``loop`` and the grids are
         taken from it).
@@ -398,6 +416,7 @@ def plan_interrogation(params: PanelParameters | None = None, *, station_count: 
     reference_level = require_range("reference_level", reference_level, 0.0, 1.0,
                                     low_open=True, high_open=True)
     resolution = require_positive("resolution", resolution)
+    model_error = require_positive("model_error", model_error, allow_zero=True)
     if stations is not None:
         fixed = sorted({Station(x).position for x in stations})
         grid = fixed if space is None else list(space.stations)
@@ -407,7 +426,7 @@ def plan_interrogation(params: PanelParameters | None = None, *, station_count: 
     if space is None:
         space = design_space(params, loop=loop, station_grid=grid, b_grid=b_grid,
                              candidate_locations=candidate_locations)
-    design = _Design(space, reference_level, resolution)
+    design = _Design(space, reference_level, resolution, model_error)
     if stations is not None:
         missing = [x for x in fixed if not any(abs(x - s) <= 1e-12 for s in space.stations)]
         if missing:
@@ -424,14 +443,14 @@ def plan_interrogation(params: PanelParameters | None = None, *, station_count: 
     chosen = _greedy_points(design, candidates, tolerances, budget)
     bounds, separation = bound_profile(
         np.array([space.sensitivity[p] for p in sorted(chosen)]),
-        np.array([sigma_of(space.a[p], chosen[p]) for p in sorted(chosen)]),
+        np.array([design.sigma(p, chosen[p]) for p in sorted(chosen)]),
         space.locations, reference_level=reference_level, resolution=resolution)
     points = tuple(PlannedPoint(space.stations[i], space.b_values[k], chosen[(i, k)],
-                                float(space.a[i, k]), sigma_of(space.a[i, k], chosen[(i, k)]))
+                                float(space.a[i, k]), design.sigma((i, k), chosen[(i, k)]))
                    for i, k in sorted(chosen))
     used = tuple(sorted({p.station for p in points}))
     cost = sum(point_cost(t) for t in chosen.values())
-    return Plan(used, points, space.locations, bounds, separation, cost, budget)
+    return Plan(used, points, space.locations, bounds, separation, cost, budget, model_error)
 
 
 def _greedy_points(design: _Design, candidates, tolerances, budget: float) -> dict:
