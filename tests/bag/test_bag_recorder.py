@@ -228,7 +228,12 @@ def test_a_stalled_recorder_loses_none_of_the_state_the_loop_publishes(
         time.sleep(0.5)
     finally:
         os.kill(recorder.pid, signal.SIGCONT)
-    time.sleep(3.0)  # the recorder asks the writers for what it missed
+    # the recorder asks the writers for what it missed; its status line (every second)
+    # says when it has everything, however slowly a loaded machine repairs
+    deadline = time.monotonic() + 60.0
+    while max(map(int, re.findall(r"recorded (\d+) messages", recorder.log())),
+              default=0) < len(kinds) * count and time.monotonic() < deadline:
+        time.sleep(0.2)
     assert recorder.interrupt(timeout=10.0) == 0
     writer.destroy_node()
     got = recorded(tmp_path / "bag")
