@@ -107,6 +107,20 @@ def test_the_map_draws_stations_estimates_error_bars_regions_damages_and_truth(t
     assert "9.8 % +- 0.6 % at x = 0.25" in events[0] and "truth 10 % at x = 0.25" in events[0]
 
 
+def test_the_drawn_frame_has_the_shape_of_its_view_in_the_default_layout(tmp_path):
+    # the view is ~1.7 times as wide as tall on a 1600 x 1000 window (column share 2 of 7,
+    # row share 3 of 9); the square frame at a display scale of 2.5 left 40 % of it empty
+    path, _ = record(tmp_path, DamageMapSnapshot(
+        locations=LOCATIONS, levels=LEVELS, level_std=STDS, identifiable=FLAGS,
+        stations=STATIONS, damages=FOUND, truth=TRUTH, scenario="both"))
+    (transform,) = logged(path, entities.DAMAGE_MAP, "Transform3D:scale")
+    scale_x, scale_y, _ = transform[0]
+    (strips,) = logged(path, f"{entities.DAMAGE_MAP}/axes", "LineStrips2D:strips")
+    frame = np.array(strips[0])  # the frame comes first, then the ticks
+    width, height = np.ptp(frame, axis=0) * np.abs([scale_x, scale_y])
+    assert 1.4 <= width / height <= 2.2, (width, height)
+
+
 def test_a_later_map_without_truth_or_damage_clears_them(tmp_path):
     healthy = DamageMapSnapshot(locations=LOCATIONS, levels=(0.0,) * 7, level_std=STDS,
                                 identifiable=FLAGS, stations=STATIONS, scenario="healthy")

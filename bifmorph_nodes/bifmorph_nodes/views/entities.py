@@ -216,15 +216,17 @@ class DisplayScales:
     amplitude : float
         Amplitude along the boundary (Fig. 15): amplitude is drawn times this against b.
     damage_map : float
-        Damage map: the level is drawn times this against x in [0, 1] (2.5: the
-        issue's levels of 5-30 % span up to three quarters of the length).
+        Damage map: the level is drawn times this against x in [0, 1] (1.5: its frame,
+        levels -0.1 to 0.3, is about 1.7 times as wide as tall, the shape of its view in
+        the default layout of a 1600 x 1000 window; at 2.5 the square frame left 40 % of
+        that view's width empty).
     """
 
     b: float = 10.0
     velocity: float = 1.0 / FLUTTER_FREQUENCY
     deflection: float = 4.0
     amplitude: float = 100.0
-    damage_map: float = 2.5
+    damage_map: float = 1.5
 
     def __post_init__(self):
         for name in ("b", "velocity", "deflection", "amplitude", "damage_map"):
