@@ -67,7 +67,7 @@ class LocationProfiles:
         x = np.array(self.locations)
         j = fit.support[k]
         threshold = self._threshold(fit)
-        reduced = max(1.0, fit.chi2 / max(1, len(self._a) - 2 * len(fit.support)))
+        reduced = self._reduced_chi2(fit)
         profile, placements = self._profile(fit, k)
         # the level the damage needs at each placement; past MAX_REFINE_LEVEL implausible
         moved_level = np.array([
@@ -199,7 +199,9 @@ class LocationProfiles:
                 found.update(parts)
         return found
 
+    def _reduced_chi2(self, fit: MapFit) -> float:
+        """The fit's chi-square per degree of freedom, at least 1 (it scales the sets)."""
+        return max(1.0, fit.chi2 / max(1, len(self._a) - 2 * len(fit.support)))
+
     def _threshold(self, fit: MapFit) -> float:
-        dof = max(1, len(self._a) - 2 * len(fit.support))
-        reduced = fit.chi2 / dof
-        return float(stats.chi2.ppf(SET_CONFIDENCE, 1)) * max(1.0, reduced)
+        return float(stats.chi2.ppf(SET_CONFIDENCE, 1)) * self._reduced_chi2(fit)

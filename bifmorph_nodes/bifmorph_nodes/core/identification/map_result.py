@@ -27,7 +27,7 @@ class FoundDamage:
         rejected at 95 % against the best fit.
     split_locations : tuple of float
         Candidates where a part of this damage may lie if it is two nearby damages
-        (:meth:`.damage_map.DamageMapper._split_locations`); empty when no split is
+        (:meth:`.map_profiles.LocationProfiles._split_locations`); empty when no split is
         consistent. Messages from before the field: empty.
     """
 
