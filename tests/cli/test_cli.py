@@ -344,5 +344,7 @@ def test_a_reader_that_leaves_early_ends_the_command_quietly(tmp_path):
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     process.stdout.close()  # before the interpreter is even up
     _, stderr = process.communicate(timeout=120)
-    assert process.returncode == 141 and stderr == b"", stderr.decode()
+    # (not an empty stderr: a fresh machine's matplotlib says it builds its font cache)
+    assert process.returncode == 141, stderr.decode()
+    assert b"Traceback" not in stderr and b"BrokenPipe" not in stderr, stderr.decode()
     assert (tmp_path / "plan.yaml").exists()  # the work before the output is done
