@@ -7,11 +7,15 @@ the installed ``config/bifmorph.yaml``):
   controller has matched, then the loop runs;
 * a recorded run holds every sample and every command from step 0 on (the
   plant waits for the recorder), in non-decreasing log time, and every header
-  of every topic is stamped on the plant's simulated clock.
+  of every topic is stamped on the plant's simulated clock;
+* nodes that stop leave nothing behind for a recorder that lags: each waits
+  until its readers have what it published.
 """
 from __future__ import annotations
 
+import os
 import re
+import signal
 import sys
 import time
 from pathlib import Path
@@ -86,8 +90,7 @@ def test_a_recorded_run_holds_every_step_in_order_on_the_sim_clock(node_process,
         process.interrupt(timeout=STOP_TIMEOUT)
     time.sleep(0.5)  # the last answer reaches the recorder
     assert recorder.interrupt(timeout=STOP_TIMEOUT) == 0, recorder.log()
-    # nothing lost on the loop's topics; the latched depth-1 topics (statuses, the lease)
-    # keep only their newest message by design, so a loaded recorder may skip some there
+    # nothing lost on the loop's topics
     finished = re.search(r"finished: \d+ messages, .*", recorder.log())
     assert finished, recorder.log()
     lossy = re.findall(r"(/[\w/]+) \d+ \(\d+ dropped\)", finished.group(0))
@@ -109,3 +112,43 @@ def test_a_recorded_run_holds_every_step_in_order_on_the_sim_clock(node_process,
     for path in mcap_files(bag):
         assert order_problems(path) == []
     assert stamps_off_the_sim_clock(bag, STAMP_LAG) == []
+
+
+def test_a_node_that_stops_first_lets_a_slow_recorder_take_its_last_messages(
+        node_process, tmp_path):
+    """What the loop published before its Ctrl-C reaches a recorder that lags behind.
+
+    A reliable writer resends what a reader missed from its history, but only
+    while it exists. A recorder held by SIGSTOP takes nothing, so the loop's
+    last messages wait in the writers while the loop nodes stop; the recorder
+    resumes a moment later, when (before the fix) they had gone with their
+    processes: the bag then ended hundreds of steps early, and nothing said so.
+    """
+    config = config_path("bifmorph.yaml")
+    plant = node_process("plant", params_file=config, params=node_params(
+        "plant", control_period=H, wait_for_recorders=["recorder"]))
+    loop = [plant, node_process("controller", params_file=config),
+            node_process("scheduler", params_file=config,
+                         params=node_params("scheduler", b_values=[0.0]))]
+    recorder = node_process("recorder", params_file=config, params=node_params(
+        "recorder", output_directory=str(tmp_path), bag_name="run", discovery_period=0.1,
+        exclude=r"/rosout|/parameter_events|.*/plant/shape"))
+    plant.wait_for_log("sample 0 goes out", timeout=60.0)
+    time.sleep(1.0)
+    os.kill(recorder.pid, signal.SIGSTOP)
+    try:
+        time.sleep(1.0)  # the loop goes on: over a thousand samples the recorder does not take
+        for process in loop:
+            os.kill(process.pid, signal.SIGINT)
+        time.sleep(0.3)
+    finally:
+        os.kill(recorder.pid, signal.SIGCONT)
+    for process in loop:
+        assert process.interrupt(timeout=STOP_TIMEOUT) == 0, process.log()
+    assert recorder.interrupt(timeout=STOP_TIMEOUT) == 0, recorder.log()
+    stopped = re.search(r"plant stopping at .* \(step (\d+)\)", plant.log())
+    assert stopped, plant.log()
+    steps = loop_steps(tmp_path / "run")
+    assert sorted(set(steps[SENSOR])) == list(range(int(stopped.group(1)) + 1)), \
+        (max(steps[SENSOR], default=None), stopped.group(0),
+         [p.log()[-1500:] for p in (*loop, recorder)])

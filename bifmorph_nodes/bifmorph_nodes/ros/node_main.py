@@ -8,9 +8,12 @@ in whatever callback is running: rclpy's EventsExecutor then logs "[FATAL]
 Exception in 'timers' callback: KeyboardInterrupt" with a traceback, and a
 second Ctrl-C inside pybind11 aborted the process (exit -6) or cut
 ``destroy_node`` short (the recorder finishing its file). Once stopping,
-further Ctrl-C are ignored. Stopping takes at most one callback plus
-:data:`SIGNAL_POLL`; exit code 0. An invalid start-up parameter ends the
-process with exit code 2 and one line.
+further Ctrl-C are ignored, and the node waits (:func:`wait_for_readers`)
+until its readers have what it published before its publishers go. Stopping
+takes at most one callback, :data:`SIGNAL_POLL` and :data:`ACKNOWLEDGE_TIMEOUT`;
+exit code 0. An invalid start-up parameter ends the
+process with exit code 2 and one line. Before ``rclpy.init``, Fast DDS is
+pointed at the package's profile file (:func:`use_package_transport_profile`).
 
 A console script ends with :func:`exit_after`: once the node is destroyed and
 rclpy shut down (files finished, logging flushed), the atexit handlers run and
@@ -26,9 +29,12 @@ import os
 import signal
 import sys
 import threading
+import time
 from typing import NoReturn
 
 import rclpy
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
@@ -47,10 +53,51 @@ SIGNAL_POLL = 0.1
 #: (the recorder and the monitor take messages from their subscriptions themselves,
 #: which the EventsExecutor does not support: "null argument to internal routine").
 EXECUTOR_ENV = "BIFMORPH_EXECUTOR"
+#: Wall seconds a stopping node waits, in all, for its readers to acknowledge
+#: what it published: a reliable writer resends what a reader missed only while
+#: it exists, so a recorder that lags behind (a loaded machine) would otherwise
+#: lose the run's last seconds, unseen. A reader that does not catch up in time
+#: is named in a warning; the bound keeps Ctrl-C quick and within launch's 5 s.
+ACKNOWLEDGE_TIMEOUT = 1.0
+#: The environment variables through which Fast DDS 2 (Jazzy) and 3 load an XML profile file.
+PROFILES_FILE_ENV = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+#: The package's Fast DDS profile file (why: its comments), under share/bifmorph_nodes.
+PROFILES_FILE = "config/fastdds.xml"
+
+
+def use_package_transport_profile() -> None:
+    """Have Fast DDS load the package's profile file, unless the user named one."""
+    if any(os.environ.get(name) for name in PROFILES_FILE_ENV):
+        return
+    try:
+        path = os.path.join(get_package_share_directory("bifmorph_nodes"), PROFILES_FILE)
+    except PackageNotFoundError:  # run from a source tree: Fast DDS's defaults
+        return
+    if os.path.isfile(path):
+        os.environ[PROFILES_FILE_ENV[0]] = path
+
+
+def wait_for_readers(node, timeout: float = ACKNOWLEDGE_TIMEOUT) -> bool:
+    """Wait until every reader has acknowledged what ``node`` published.
+
+    Returns whether all did within ``timeout`` wall seconds; a warning names
+    each topic where some reader did not.
+    """
+    deadline = time.monotonic() + timeout
+    acknowledged = True
+    for publisher in node.publishers:
+        left = max(deadline - time.monotonic(), 0.0)
+        if not publisher.wait_for_all_acked(Duration(seconds=left)):
+            acknowledged = False
+            node.get_logger().warning(
+                f"{publisher.topic_name}: a reader had not acknowledged every message "
+                f"{timeout:g} s after the stop; it may miss the last ones")
+    return acknowledged
 
 
 def run_node(node_class, args=None) -> int:
     """Create ``node_class()``, spin it until shutdown, return the exit code."""
+    use_package_transport_profile()
     # rclpy's own handlers would shut the context down before destroy_node could
     # log or publish its last words; a flag keeps it valid
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -79,6 +126,8 @@ def run_node(node_class, args=None) -> int:
         # process with -2; SIGTERM still kills after shutdown, as an escalation should
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
+            if rclpy.ok():
+                wait_for_readers(node)
             node.destroy_node()
         rclpy.try_shutdown()
     return code
