@@ -10,6 +10,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from rerun.chunk import RrdReader
 
 #: One chunk in ``rerun rrd print``: "Chunk(...) with N rows (...) - /entity - data columns: [..]".
 CHUNK_LINE = re.compile(r"with (\d+) rows .*? - (/\S*) - data columns: \[(.*)\]")
@@ -53,3 +54,14 @@ def rrd_chunks(path: Path) -> int:
     match = re.search(r"num_chunks = ([\d ]+)\n", result.stdout)
     assert match, result.stdout
     return int(match.group(1).replace(" ", ""))
+
+
+def logged(path, entity: str, column: str) -> list:
+    """Every row of ``column`` (e.g. ``Points2D:positions``) logged at ``entity``, in order."""
+    rows = []
+    for chunk in RrdReader(str(path)).stream():
+        if chunk.entity_path == f"/{entity}":
+            batch = chunk.to_record_batch()
+            if column in batch.schema.names:
+                rows += batch.column(column).to_pylist()
+    return rows

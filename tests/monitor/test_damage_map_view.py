@@ -12,8 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import rrd_rows, verify_rrd
-from rerun.chunk import RrdReader
+from conftest import logged, rrd_rows, verify_rrd
 
 from bifmorph_nodes.core.identification.map_result import FoundDamage
 from bifmorph_nodes.views import buffers, entities, monitor_views
@@ -49,17 +48,6 @@ def record(tmp_path, *snapshots, name="map.rrd"):
     sinks.close_recording(recording)
     verify_rrd(path)
     return path, reports
-
-
-def logged(path, entity: str, column: str) -> list:
-    """Every row of ``column`` (e.g. ``Points2D:positions``) logged at ``entity``, in order."""
-    rows = []
-    for chunk in RrdReader(str(path)).stream():
-        if chunk.entity_path == f"/{entity}":
-            batch = chunk.to_record_batch()
-            if column in batch.schema.names:
-                rows += batch.column(column).to_pylist()
-    return rows
 
 
 def test_the_map_draws_stations_estimates_error_bars_regions_damages_and_truth(tmp_path):
@@ -99,8 +87,8 @@ def test_the_map_draws_stations_estimates_error_bars_regions_damages_and_truth(t
                                         [(0.3125, 0.049), (0.5625, 0.049)]], atol=1e-7)
     (truth,) = logged(path, e.DAMAGE_MAP_TRUTH, "Points2D:positions")
     np.testing.assert_allclose(truth, TRUTH, atol=1e-7)
-    (transform,) = logged(path, e.DAMAGE_MAP, "Transform3D:scale")
-    np.testing.assert_allclose(transform, [[1.0, -entities.DisplayScales().damage_map, 1.0]])
+    (transform,) = logged(path, e.DAMAGE_MAP, "Transform3D:scale")  # y flipped
+    assert transform[0][0] == 1.0 and transform[0][1] < 0.0
     (titles,) = logged(path, f"{e.DAMAGE_MAP}/axes/titles", "Points2D:labels")
     assert titles == ["x", "damage level"]
     (events,) = logged(path, e.DETECTOR_EVENTS, "TextLog:text")
@@ -109,7 +97,8 @@ def test_the_map_draws_stations_estimates_error_bars_regions_damages_and_truth(t
 
 def test_the_drawn_frame_has_the_shape_of_its_view_in_the_default_layout(tmp_path):
     # the view is ~1.7 times as wide as tall on a 1600 x 1000 window (column share 2 of 7,
-    # row share 3 of 9); the square frame at a display scale of 2.5 left 40 % of it empty
+    # row share 3 of 9); the square frame at a fixed display scale of 2.5 left 40 % of it
+    # empty
     path, _ = record(tmp_path, DamageMapSnapshot(
         locations=LOCATIONS, levels=LEVELS, level_std=STDS, identifiable=FLAGS,
         stations=STATIONS, damages=FOUND, truth=TRUTH, scenario="both"))

@@ -28,6 +28,7 @@ from bifmorph_msgs.msg import (
 )
 from bifmorph_nodes.nodes import monitor as monitor_node
 from bifmorph_nodes.ros import topics
+from bifmorph_nodes.views import entities
 
 H = 0.0005
 SAMPLES = 600
@@ -71,9 +72,13 @@ def test_build_config_names_bad_parameters():
     for name, value, message in (("sink", "file", "sink must be one of"),
                                  ("boundary_b_range", [1.0, 0.0], "boundary_b_range"),
                                  ("sensor_location", 1.5, r"x_s \(sensor_location\)"),
-                                 ("b_display_scale", 0.0, "b display scale")):
+                                 ("b_display_scale", -1.0, "b_display_scale")):
         with pytest.raises(ValueError, match=message):
             monitor_node.build_config({**values, name: value})
+    # 0, the default: the stretch follows the data; a number fixes it
+    assert monitor_node.build_config(values).scales == entities.DisplayScales()
+    fixed = monitor_node.build_config({**values, "deflection_display_scale": 4.0}).scales
+    assert fixed.deflection == 4.0 and fixed.b is None
 
 
 def one_damage_map() -> DamageMap:
@@ -225,4 +230,4 @@ def test_sigterm_finishes_the_rrd_too(node_process, tmp_path):
     verify_rrd(path)
     rows = rrd_rows(path)
     assert rows["/events/monitor", "TextLog"] >= 1  # the summary, logged while stopping
-    assert rows["/ab_plane", "Transform3D"] == 1
+    assert rows["/signals/force", "SeriesLines"] == 1  # the styles, logged at the start

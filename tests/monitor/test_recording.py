@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import rrd_chunks, rrd_rows, verify_rrd
+from conftest import logged, rrd_chunks, rrd_rows, verify_rrd
 
 from bifmorph_nodes.views import axes, buffers, entities, monitor_views
 from bifmorph_nodes.views import recording as sinks
@@ -115,6 +115,49 @@ def test_every_plot_has_axes_over_its_data_and_the_damage_bars_their_x(tmp_path)
     for entity in ("/damage/levels", "/damage/unidentifiable", "/damage/best"):
         assert rows[entity, "BarChart"] == 1, entity
     assert rows["/signals/displacement", "Scalars"] == 0  # buffered until flush_signals
+
+
+def drawn_frame(monitor, root: str) -> tuple[float, float]:
+    """Width and height of plot ``root``'s frame as drawn (y times its stretch)."""
+    (x0, x1, _), (y0, y1, _) = monitor.axes[root].ticks()
+    return x1 - x0, (y1 - y0) * monitor.axes[root].display_stretch()
+
+
+def test_a_plot_keeps_the_shape_of_its_view_however_small_its_data(tmp_path):
+    # a map run's deflections are ~1e-3: at the old fixed stretch of 4 the panel view
+    # was a flat strip 1/100 as tall as wide
+    x = np.linspace(0.0, 1.0, 81)
+    aspect = entities.FRAME_ASPECTS[entities.PANEL]
+    monitor, path, _ = open_views(tmp_path, "stretch.rrd")
+    for t, amplitude in ((1.0, 1e-3), (2.0, 0.05)):
+        monitor.deflection(t, x, amplitude * np.sin(np.pi * x))
+        width, height = drawn_frame(monitor, entities.PANEL)
+        assert height / width == pytest.approx(aspect, rel=1e-9), amplitude
+    w, slope, force = sine_trace(0, 2000)
+    monitor.trace(0, 0.0, H, w, slope, force)
+    monitor.log_portrait()
+    width, height = drawn_frame(monitor, entities.PHASE_PORTRAIT)
+    portrait = entities.FRAME_ASPECTS[entities.PHASE_PORTRAIT]
+    assert height / width == pytest.approx(portrait, rel=1e-9)
+    # the limit cycle (w, dw/dtau) = A (sin, omega cos) is drawn round, within the rounding
+    # of the frame to ticks
+    stretch = monitor.axes[entities.PHASE_PORTRAIT].display_stretch()
+    assert 0.6 < OMEGA * stretch < 1.6, OMEGA * stretch
+    sinks.close_recording(monitor.recording)
+    # the file's transform is the latest one: y flipped and stretched as computed
+    transforms = logged(path, entities.PANEL, "Transform3D:scale")
+    assert transforms[-1][0][1] == pytest.approx(
+        -monitor.axes[entities.PANEL].display_stretch(), rel=1e-6)
+
+
+def test_a_fixed_display_scale_holds_whatever_the_data(tmp_path):
+    x = np.linspace(0.0, 1.0, 81)
+    monitor, path, _ = open_views(tmp_path, "fixed.rrd",
+                                  scales=entities.DisplayScales(deflection=4.0))
+    monitor.deflection(1.0, x, 1e-3 * np.sin(np.pi * x))
+    assert monitor.axes[entities.PANEL].display_stretch() == 4.0
+    sinks.close_recording(monitor.recording)
+    assert logged(path, entities.PANEL, "Transform3D:scale") == [[[1.0, -4.0, 1.0]]]
 
 
 def test_a_demo_length_recording_stays_a_few_hundred_chunks(tmp_path):

@@ -99,6 +99,14 @@ JOB_POLL_PERIOD = 0.5
 SIGNAL_SOURCES = ("trace", "raw")
 
 
+#: The display-scale parameters: the :class:`DisplayScales` field each sets, what it stretches.
+DISPLAY_SCALE_PARAMETERS = {
+    "b_display_scale": ("b", "(a, b) plane: b drawn this many times taller than a"),
+    "velocity_display_scale": ("velocity", "limit cycle: dw/dtau drawn times this"),
+    "deflection_display_scale": ("deflection", "panel view: w drawn times this"),
+    "amplitude_display_scale": ("amplitude", "amplitude vs b: amplitude drawn times this"),
+    "damage_map_display_scale": ("damage_map", "damage map: the level drawn times this"),
+}
 PARAMETERS = (
     ParameterSpec("sink", "save", "where the recording goes: spawn, connect, serve or save",
                   constraints="one of spawn, connect, serve, save", read_only=True),
@@ -139,14 +147,9 @@ PARAMETERS = (
     ParameterSpec("control_period", 0.0005, "h of the plant's sampled loop (tau); 0: the "
                   "continuous loop", low=0.0, read_only=True),
     *panel_parameter_specs(read_only=PANEL_ROWS),
-    ParameterSpec("b_display_scale", DisplayScales.b, "(a, b) plane: b drawn this many "
-                  "times taller", low=0.0, read_only=True),
-    ParameterSpec("velocity_display_scale", DisplayScales.velocity, "limit cycle: dw/dtau "
-                  "drawn times this", low=0.0, read_only=True),
-    ParameterSpec("deflection_display_scale", DisplayScales.deflection, "panel view: w "
-                  "drawn times this", low=0.0, read_only=True),
-    ParameterSpec("amplitude_display_scale", DisplayScales.amplitude, "amplitude vs b: "
-                  "amplitude drawn times this", low=0.0, read_only=True),
+    *(ParameterSpec(name, 0.0, f"{what}; 0: as much as keeps the plot's frame the shape of "
+                    "its view, however small the data", low=0.0, read_only=True)
+      for name, (_, what) in DISPLAY_SCALE_PARAMETERS.items()),
     ParameterSpec("truth_locations", [0.0], "true damage locations, when known (a simulated "
                   "scenario), drawn on the damage map (X/l)", read_only=True,
                   constraints="one per truth_levels entry"),
@@ -204,10 +207,9 @@ def build_config(values: dict) -> MonitorConfig:
         boundary=BoundaryRequest(panel=panel, control_period=control_period,
                                  b_range=b_range,
                                  label=f"healthy (predicted, h={control_period:g})"),
-        scales=DisplayScales(b=values["b_display_scale"],
-                             velocity=values["velocity_display_scale"],
-                             deflection=values["deflection_display_scale"],
-                             amplitude=values["amplitude_display_scale"]))
+        scales=DisplayScales(**{
+            field: require_positive(name, values[name], allow_zero=True) or None
+            for name, (field, _) in DISPLAY_SCALE_PARAMETERS.items()}))
 
 
 def truth_from_lists(locations, levels) -> tuple[tuple[float, float], ...]:

@@ -7,7 +7,8 @@ the numbers beside them and the axis titles, under ``ROOT/axes``, in the
 data's own coordinates (so the y-flipping display transform on ``ROOT``
 applies to them too). The frame grows to cover every value drawn so far and
 is redrawn (static: the latest frame holds for the whole run) only when its
-ticks change.
+ticks change, together with that transform: a fixed y stretch, or one that
+keeps the frame's shape (``aspect``) whatever the data's units and extent.
 """
 from __future__ import annotations
 
@@ -64,11 +65,19 @@ class PlotAxes:
         The plot's entity root (its view shows ``root/**``).
     x_title, y_title : str
         Axis titles, e.g. ``"a"`` and ``"b"``.
+    stretch : float or None
+        y is drawn this many times taller than x; ``None``: as much as makes the
+        frame ``aspect`` times as tall as wide.
+    aspect : float
+        Height over width of the drawn frame when ``stretch`` is ``None``.
     """
 
-    def __init__(self, root: str, x_title: str, y_title: str):
+    def __init__(self, root: str, x_title: str, y_title: str, *,
+                 stretch: float | None = None, aspect: float = 1.0):
+        self.root = root
         self.path = f"{root}/{AXES}"
         self.x_title, self.y_title = x_title, y_title
+        self.stretch, self.aspect = stretch, aspect
         self.low = np.array([math.inf, math.inf])
         self.high = -self.low
         self._drawn: tuple | None = None
@@ -88,12 +97,24 @@ class PlotAxes:
             return None
         return (nice_range(self.low[0], self.high[0]), nice_range(self.low[1], self.high[1]))
 
+    def display_stretch(self) -> float:
+        """How many times taller than x the root's transform draws y (1 before any data)."""
+        if self.stretch is not None:
+            return self.stretch
+        ticks = self.ticks()
+        if ticks is None:
+            return 1.0
+        (x0, x1, _), (y0, y1, _) = ticks
+        return self.aspect * (x1 - x0) / (y1 - y0)
+
     def draw(self, recording: rr.RecordingStream) -> bool:
-        """Log the frame if its ticks changed since the last draw; True if logged."""
+        """Log the frame and the y-flipping transform if the ticks changed; True if logged."""
         ticks = self.ticks()
         if ticks is None or ticks == self._drawn:
             return False
         self._drawn = ticks
+        recording.log(self.root, rr.Transform3D(scale=[1.0, -self.display_stretch(), 1.0]),
+                      static=True)
         (x0, x1, dx), (y0, y1, dy) = ticks
         xs = np.arange(round((x1 - x0) / dx) + 1) * dx + x0
         ys = np.arange(round((y1 - y0) / dy) + 1) * dy + y0

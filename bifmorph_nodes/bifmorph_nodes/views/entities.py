@@ -198,36 +198,52 @@ def is_finite_number(value) -> bool:
 FLUTTER_FREQUENCY = 31.7
 
 
+#: Height over width the frame of each 2D plot aims at when its y stretch is
+#: automatic: its view's shape in the default layout of a 1600 x 1000 window
+#: (column shares 2:3:2, the panels collapsed), less the room its tick numbers and
+#: titles take. The damage map's (0.55): at a square frame 40 % of its view stayed empty.
+FRAME_ASPECTS = {AB_PLANE: 0.75, PHASE_PORTRAIT: 0.9, AMPLITUDE: 0.9, PANEL: 0.4,
+                 DAMAGE_MAP: 0.55}
+
+
 @dataclass(frozen=True)
 class DisplayScales:
     """Stretch of the y axis of each 2D plot (display only; logged values are unscaled).
 
+    ``None`` (the default of each) stretches y so that the plot's frame, which
+    grows with its data, keeps the shape :data:`FRAME_ASPECTS` gives it: the
+    small deflections of a map run fill their view as the large ones of a
+    subcritical jump do. A number fixes the stretch for the whole run.
+
     Parameters
     ----------
-    b : float
+    b : float or None
         (a, b) plane: b is drawn this many times taller than a (10: for b in
         [-10, 10] the sampled healthy boundary runs over a in about
         [-600, -380], measured with ``core.boundary`` at h = 0.0005).
-    velocity : float
-        Phase portrait: dw/dtau is drawn times this (default ``1 / FLUTTER_FREQUENCY``).
-    deflection : float
-        Panel shape: w is drawn times this against x in [0, 1] (4: the
-        subcritical jump amplitude ~0.12 of NOTES.md spans about half the length).
-    amplitude : float
+    velocity : float or None
+        Phase portrait: dw/dtau is drawn times this (``1 / FLUTTER_FREQUENCY``
+        draws the limit cycle as a circle, as the automatic stretch does).
+    deflection : float or None
+        Panel shape: w is drawn times this against x in [0, 1].
+    amplitude : float or None
         Amplitude along the boundary (Fig. 15): amplitude is drawn times this against b.
-    damage_map : float
-        Damage map: the level is drawn times this against x in [0, 1] (1.5: its frame,
-        levels -0.1 to 0.3, is about 1.7 times as wide as tall, the shape of its view in
-        the default layout of a 1600 x 1000 window; at 2.5 the square frame left 40 % of
-        that view's width empty).
+    damage_map : float or None
+        Damage map: the level is drawn times this against x in [0, 1].
     """
 
-    b: float = 10.0
-    velocity: float = 1.0 / FLUTTER_FREQUENCY
-    deflection: float = 4.0
-    amplitude: float = 100.0
-    damage_map: float = 1.5
+    b: float | None = None
+    velocity: float | None = None
+    deflection: float | None = None
+    amplitude: float | None = None
+    damage_map: float | None = None
 
     def __post_init__(self):
         for name in ("b", "velocity", "deflection", "amplitude", "damage_map"):
-            require_positive(f"{name} display scale", getattr(self, name))
+            if getattr(self, name) is not None:
+                require_positive(f"{name} display scale", getattr(self, name))
+
+    def of(self, root: str) -> float | None:
+        """The stretch of plot ``root`` (one of :data:`FRAME_ASPECTS`' keys)."""
+        return {AB_PLANE: self.b, PHASE_PORTRAIT: self.velocity, AMPLITUDE: self.amplitude,
+                PANEL: self.deflection, DAMAGE_MAP: self.damage_map}[root]

@@ -23,9 +23,9 @@ as it makes sense, counted by :class:`ProblemLog` and reported once.
 
 Rerun's 2D views draw y downwards, keep a 1:1 aspect ratio and have no
 axes, so each plot lives under an entity carrying a static ``Transform3D``
-that flips y and stretches it by a display scale (:class:`DisplayScales`),
-with axes drawn under it (:mod:`.axes`); hovering still shows the
-logged values. The damage estimate along x is a bar chart (its own axes).
+that flips y and stretches it (:class:`DisplayScales`: by default so that the
+frame keeps its view's shape), with axes drawn under it (:mod:`.axes`);
+hovering still shows the logged values. The damage estimate along x is a bar chart (its own axes).
 """
 from __future__ import annotations
 
@@ -58,6 +58,7 @@ from .entities import (
     DETECTOR_EVENTS,
     DISPLACEMENT,
     FORCE,
+    FRAME_ASPECTS,
     FREQUENCY,
     GAIN_A,
     GAIN_B,
@@ -214,13 +215,14 @@ class MonitorViews:
         self._last_scheduler: tuple | None = None
         self._last_plant: tuple | None = None
         self._last_gains: tuple | None = None
-        self.axes = {AB_PLANE: PlotAxes(AB_PLANE, "a", "b"),
-                     PHASE_PORTRAIT: PlotAxes(PHASE_PORTRAIT, "w", "dw/dtau"),
-                     AMPLITUDE: PlotAxes(AMPLITUDE, "b", "amplitude"),
-                     PANEL: PlotAxes(PANEL, "x", "w"),
-                     DAMAGE_MAP: PlotAxes(DAMAGE_MAP, "x", "damage level")}
+        titles = {AB_PLANE: ("a", "b"), PHASE_PORTRAIT: ("w", "dw/dtau"),
+                  AMPLITUDE: ("b", "amplitude"), PANEL: ("x", "w"),
+                  DAMAGE_MAP: ("x", "damage level")}
+        self.axes = {root: PlotAxes(root, *names, stretch=scales.of(root),
+                                    aspect=FRAME_ASPECTS[root])
+                     for root, names in titles.items()}
         self.axes[PANEL].include([(0.0, 0.0), (1.0, 0.0)])  # the panel spans x in [0, 1]
-        log_styles(recording, scales)
+        log_styles(recording)
 
     # - helpers -
     def _at(self, t: float) -> None:

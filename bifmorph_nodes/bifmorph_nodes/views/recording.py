@@ -30,7 +30,6 @@ from .entities import (
     PREDICTED_A,
     SLOPE,
     UNIDENTIFIABLE_COLOR,
-    DisplayScales,
 )
 
 SINKS = ("spawn", "connect", "serve", "save")
@@ -191,8 +190,8 @@ def close_recording(recording: rr.RecordingStream, *, timeout: float = 2.0) -> s
         recording.disconnect()
 
 
-def log_styles(recording: rr.RecordingStream, scales: DisplayScales) -> None:
-    """Static series names/styles and the y-flipping plot transforms."""
+def log_styles(recording: rr.RecordingStream) -> None:
+    """Static series names and styles (each plot's transform comes with its axes)."""
     blue, orange, green, red = PALETTE[0], PALETTE[1], PALETTE[2], PALETTE[3]
     series = {  # the colours the view names quote
         DISPLACEMENT: ("w(x_s)", blue), SLOPE: ("w'(x_s)", orange), FORCE: ("force f", blue),
@@ -212,7 +211,3 @@ def log_styles(recording: rr.RecordingStream, scales: DisplayScales) -> None:
         recording.log(f"{FREQUENCY}/{index}",
                       rr.SeriesLines(names=f"frequency {index + 1} (rad/tau)",
                                      colors=[PALETTE[index]]), static=True)
-    for root, stretch in ((AB_PLANE, scales.b), (PHASE_PORTRAIT, scales.velocity),
-                          (AMPLITUDE, scales.amplitude), (PANEL, scales.deflection),
-                          (DAMAGE_MAP, scales.damage_map)):
-        recording.log(root, rr.Transform3D(scale=[1.0, -stretch, 1.0]), static=True)
