@@ -26,10 +26,8 @@ from bifmorph_nodes.core.identification.damage_map import (
     DamageMapper,
     synthetic_points,
 )
-from bifmorph_nodes.core.identification.station_predictions import (
-    PanelBoundaryModel,
-    station_observations,
-)
+from bifmorph_nodes.core.identification.observations import station_observations
+from bifmorph_nodes.core.identification.station_predictions import PanelBoundaryModel
 from bifmorph_nodes.core.models.panel import PanelParameters, section_damage
 from bifmorph_nodes.core.validation import ParameterError
 

@@ -16,6 +16,7 @@ from bifmorph_nodes.core.analysis.boundary import pitchfork_point
 from bifmorph_nodes.core.analysis.stability import CONTINUOUS
 from bifmorph_nodes.core.analysis.station_boundary import level_sensitivities, static_pitchfork
 from bifmorph_nodes.core.identification.damage_map import MAP_MODEL_ERROR, DamageMapper
+from bifmorph_nodes.core.identification.observations import StationObservation
 from bifmorph_nodes.core.identification.planner import (
     DEFAULT_LOOP,
     REFERENCE_LEVEL,
@@ -27,10 +28,7 @@ from bifmorph_nodes.core.identification.planner import (
     point_cost,
     sigma_of,
 )
-from bifmorph_nodes.core.identification.station_predictions import (
-    PanelBoundaryModel,
-    StationObservation,
-)
+from bifmorph_nodes.core.identification.station_predictions import PanelBoundaryModel
 from bifmorph_nodes.core.models.panel import PanelParameters
 from bifmorph_nodes.core.models.stations import station_plant
 from bifmorph_nodes.core.validation import ParameterError

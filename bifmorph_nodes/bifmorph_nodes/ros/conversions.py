@@ -17,7 +17,7 @@ from bifmorph_msgs.msg import FoundDamage as FoundDamageMsg
 
 from ..core.identification import METHOD_MODEL_LESS
 from ..core.identification.map_result import DamageMapResult, FoundDamage
-from ..core.identification.station_predictions import StationObservation, station_observations
+from ..core.identification.observations import StationObservation, station_observations
 from ..core.loop.controller import PAPER_STATION, SAMPLE_STATION, ForceCommand
 from ..core.loop.feedback import FeedbackLaw
 from ..core.models.panel import DamageRegion

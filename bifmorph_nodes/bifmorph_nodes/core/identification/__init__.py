@@ -19,33 +19,41 @@ Beyond the paper (issue 15): :mod:`.damage_map` fuses the Hopf and pitchfork
 points of several stations (:mod:`.station_predictions`) into a map of one or
 more damages; :mod:`.planner` chooses the stations, ``b`` values and
 precisions of an interrogation.
-"""
-from .model_hopf import FLUTTER_FIRST_MAX_PERIOD, UnsupportedLoopError
-from .model_less import calibrate_shift_per_level, compare_boundaries
-from .observations import NOMINAL_CONFIDENCE, BoundaryObservation, as_observations
-from .panel_fit import PanelDamageIdentifier, identify_panel_damage
-from .results import (
-    METHOD_MODEL_BASED,
-    METHOD_MODEL_LESS,
-    DamageEstimateResult,
-    default_candidate_locations,
-    flag_unconfirmed,
-)
-from .two_dof_fit import (
-    PAPER_B_VALUES,
-    PAPER_SIGMA_A,
-    PAPER_TRUE_K,
-    MonteCarloResult,
-    StiffnessEstimate,
-    cramer_rao_bound,
-    fit_two_dof_stiffness,
-    monte_carlo_two_dof,
-)
 
-__all__ = ["FLUTTER_FIRST_MAX_PERIOD", "METHOD_MODEL_BASED", "METHOD_MODEL_LESS",
-           "NOMINAL_CONFIDENCE", "PAPER_B_VALUES", "PAPER_SIGMA_A", "PAPER_TRUE_K",
-           "BoundaryObservation", "DamageEstimateResult", "MonteCarloResult",
-           "PanelDamageIdentifier", "StiffnessEstimate", "UnsupportedLoopError",
-           "as_observations", "calibrate_shift_per_level", "compare_boundaries",
-           "cramer_rao_bound", "default_candidate_locations", "fit_two_dof_stiffness",
-           "flag_unconfirmed", "identify_panel_damage", "monte_carlo_two_dof"]
+The names below are imported on first use (PEP 562): a reader of one record
+type (the monitor, a ``FoundDamage``) does not load scipy and the solvers,
+0.7 s of the monitor's 1.4 s start on this machine.
+"""
+from __future__ import annotations
+
+import importlib
+
+#: Each public name and the module of this package that defines it.
+_EXPORTS = {
+    **dict.fromkeys(("FLUTTER_FIRST_MAX_PERIOD", "UnsupportedLoopError"), "model_hopf"),
+    **dict.fromkeys(("calibrate_shift_per_level", "compare_boundaries"), "model_less"),
+    **dict.fromkeys(("NOMINAL_CONFIDENCE", "BoundaryObservation", "as_observations"),
+                    "observations"),
+    **dict.fromkeys(("PanelDamageIdentifier", "identify_panel_damage"), "panel_fit"),
+    **dict.fromkeys(("METHOD_MODEL_BASED", "METHOD_MODEL_LESS", "DamageEstimateResult",
+                     "default_candidate_locations", "flag_unconfirmed"), "results"),
+    **dict.fromkeys(("PAPER_B_VALUES", "PAPER_SIGMA_A", "PAPER_TRUE_K", "MonteCarloResult",
+                     "StiffnessEstimate", "cramer_rao_bound", "fit_two_dof_stiffness",
+                     "monte_carlo_two_dof"), "two_dof_fit"),
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value  # the next look-up is a plain attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

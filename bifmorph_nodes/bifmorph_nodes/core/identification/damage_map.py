@@ -82,13 +82,10 @@ from ..validation import (
 from .cycle_features import MAP_FEATURES, FeatureModel
 from .map_profiles import LocationProfiles, MapFit
 from .map_result import DamageMapResult
+from .observations import StationObservation, station_observations
 from .panel_fit import MAX_REFINE_LEVEL, TIE_CHI2
 from .results import DETECTION_Z, LEVEL_MAX, location_ranges
-from .station_predictions import (
-    PanelBoundaryModel,
-    StationObservation,
-    station_observations,
-)
+from .station_predictions import PanelBoundaryModel
 
 #: A candidate is identifiable when the Cramer-Rao std of a damage level there is at
 #: most this: a 95 % interval of +-0.02, the level tolerance issue 15 asks for.
@@ -283,7 +280,7 @@ class DamageMapper(LocationProfiles):
         Parameters
         ----------
         points : sequence
-            Measured boundary points (see :func:`.station_predictions.station_observations`).
+            Measured boundary points (see :func:`.observations.station_observations`).
 
         Returns
         -------

@@ -1,12 +1,24 @@
-"""Measured boundary points as the fits take them: ``a`` at fixed ``b`` with its sigma."""
+"""Measured boundary points as the fits take them: ``a`` at fixed ``b`` with its sigma.
+
+:class:`BoundaryObservation` is a point of the paper's single station;
+:class:`StationObservation` adds its station and kind (issue 15) and the
+features read after it. Records and the rules that read points into them only:
+the models that predict the points are elsewhere (:mod:`.station_predictions`).
+"""
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from numbers import Real
+from statistics import NormalDist
 
-from scipy import stats
-
-from ..validation import ParameterError, require_positive, require_range, require_real
+from ..validation import (
+    ParameterError,
+    require_choice,
+    require_positive,
+    require_range,
+    require_real,
+)
 
 #: Confidence of a bracket that states none (``as_observations``' default): the sweep's
 #: default ``SweepConfig.confidence_level``.
@@ -15,7 +27,7 @@ NOMINAL_CONFIDENCE = 0.95
 
 #: Largest normal quantile an interval's confidence may claim (that of
 #: :data:`NOMINAL_CONFIDENCE`, 1.96): see :meth:`BoundaryObservation.from_interval`.
-MAX_INTERVAL_Z = float(stats.norm.isf((1.0 - NOMINAL_CONFIDENCE) / 2))
+MAX_INTERVAL_Z = -NormalDist().inv_cdf((1.0 - NOMINAL_CONFIDENCE) / 2)
 
 
 @dataclass(frozen=True)
@@ -84,8 +96,8 @@ class BoundaryObservation:
         if not upper > lower:
             raise ParameterError(f"a_upper must exceed a_lower, got [{lower:g}, {upper:g}]")
         # from the tail: 0.5 + confidence / 2 rounds to 1 near 1
-        z = (MAX_INTERVAL_Z if math.isnan(confidence)
-             else min(float(stats.norm.isf((1.0 - confidence) / 2)), MAX_INTERVAL_Z))
+        z = (MAX_INTERVAL_Z if math.isnan(confidence) or confidence >= NOMINAL_CONFIDENCE
+             else -NormalDist().inv_cdf((1.0 - confidence) / 2))
         return cls(a=a, b=b, sigma=(upper - lower) / (2 * z), **extra)
 
 
@@ -139,3 +151,96 @@ def as_observations(points, name: str = "points") -> tuple[BoundaryObservation, 
         except (TypeError, ValueError) as exc:  # ParameterError, or a non-number amplitude
             raise ParameterError(f"{name}[{i}]: {exc}") from None
     return tuple(out)
+
+
+#: Boundary kinds a station observation can have.
+OBSERVATION_KINDS = ("hopf", "pitchfork")
+#: Station of a point that names none: the paper's x_s = x_a = 1/2 (bags from before stations).
+DEFAULT_STATION = 0.5
+#: Kind of a point that names none: every point before stations was a Hopf point.
+DEFAULT_KIND = "hopf"
+
+
+@dataclass(frozen=True)
+class StationObservation:
+    """One measured boundary point of one station.
+
+    Parameters
+    ----------
+    station : float
+        Position ``x`` of the collocated sensor/actuator, in (0, 1).
+    kind : {'hopf', 'pitchfork'}
+    a, b : float
+        Gains at the measured point.
+    sigma : float
+        Standard deviation of ``a`` (> 0).
+    confirmed : bool
+        False when the sweep's confirmation disagreed with the bracket.
+    amplitude, frequency : float
+        The post-bifurcation features the sweep read at the point (NaN: not
+        measured): the amplitude of the cycle it jumped to and the critical
+        mode's frequency (:mod:`.cycle_features`; the damage map takes them
+        where they carry information).
+    """
+
+    station: float
+    kind: str
+    a: float
+    b: float
+    sigma: float
+    confirmed: bool = True
+    amplitude: float = math.nan
+    frequency: float = math.nan
+
+    def __post_init__(self):
+        require_range("station", self.station, 0.0, 1.0, low_open=True, high_open=True)
+        require_choice("kind", self.kind, OBSERVATION_KINDS)
+        object.__setattr__(self, "a", require_real("a", self.a))
+        object.__setattr__(self, "b", require_real("b", self.b))
+        object.__setattr__(self, "sigma", require_positive("sigma", self.sigma))
+        object.__setattr__(self, "confirmed", bool(self.confirmed))
+        for name in ("amplitude", "frequency"):
+            object.__setattr__(self, name, require_real(name, getattr(self, name), finite=False))
+
+
+def station_observations(points, name: str = "points") -> tuple[StationObservation, ...]:
+    """Measured points as :class:`StationObservation` records.
+
+    Accepts :class:`StationObservation` objects, or anything
+    :func:`.observations.as_observations` accepts (its rule turns the
+    bracket into ``sigma``), read with optional ``station`` (missing or None:
+    :data:`DEFAULT_STATION`) and ``kind`` (missing or empty: :data:`DEFAULT_KIND`;
+    case-insensitive) attributes: old points and messages mean a Hopf point at
+    x = 1/2. ``amplitude`` and ``frequency`` are kept where they were
+    measured, else NaN: missing, None or not positive (a message's default 0;
+    an onset frequency and a cycle's amplitude are > 0), and the amplitude of
+    a point whose sweep saw no jump (``subcritical`` false: what it read while
+    waiting, not a cycle's).
+    """
+    items = point_list(points, name)
+    out = []
+    for i, p in enumerate(items):
+        if isinstance(p, StationObservation):
+            out.append(p)
+            continue
+        base = as_observations([p], f"{name}[{i}]")[0]
+        station = getattr(p, "station", None)
+        kind = getattr(p, "kind", None) or DEFAULT_KIND
+        frequency = _measured(getattr(p, "frequency", None))
+        amplitude = _measured(base.amplitude) if getattr(p, "subcritical", True) else math.nan
+        try:
+            out.append(StationObservation(
+                station=DEFAULT_STATION if station is None else station,
+                kind=kind.lower() if isinstance(kind, str) else kind, a=base.a, b=base.b,
+                sigma=base.sigma, confirmed=base.confirmed,
+                amplitude=amplitude, frequency=frequency))
+        except ParameterError as exc:
+            raise ParameterError(f"{name}[{i}]: {exc}") from None
+    return tuple(out)
+
+
+def _measured(value) -> float:
+    """A feature's value, NaN unless a positive number (see :func:`station_observations`)."""
+    if isinstance(value, Real) and not isinstance(value, bool) and value > 0:
+        return float(value)
+    return math.nan

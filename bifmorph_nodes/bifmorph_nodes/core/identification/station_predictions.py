@@ -17,10 +17,8 @@ on top of the baseline's own ratio: ``S_r,j = S_r0,j (1 - l_j)``.
 """
 from __future__ import annotations
 
-import math
 from collections import OrderedDict
-from dataclasses import dataclass, replace
-from numbers import Real
+from dataclasses import replace
 from typing import Sequence
 
 import numpy as np
@@ -38,112 +36,20 @@ from ..validation import (
     ConvergenceError,
     ParameterError,
     require_choice,
-    require_positive,
     require_range,
     require_real,
     require_sorted_finite,
 )
 from .model_hopf import ModelHopfMixin
-from .observations import as_observations, point_list
+from .observations import OBSERVATION_KINDS
 from .results import LEVEL_MAX, candidate_nodes
 
-#: Boundary kinds a station observation can have.
-OBSERVATION_KINDS = ("hopf", "pitchfork")
-#: Station of a point that names none: the paper's x_s = x_a = 1/2 (bags from before stations).
-DEFAULT_STATION = 0.5
-#: Kind of a point that names none: every point before stations was a Hopf point.
-DEFAULT_KIND = "hopf"
 #: The panel's Hopf (flutter) points lie at a < 0 (paper: a = -468.7 at b = 0).
 HOPF_DIRECTION = -1
 #: Damaged plants kept (each holds its cached loop matrices).
 PLANT_CACHE_SIZE = 64
 #: Levels are rounded to this before they key the caches (far below any level's std).
 LEVEL_KEY_DECIMALS = 12
-
-
-@dataclass(frozen=True)
-class StationObservation:
-    """One measured boundary point of one station.
-
-    Parameters
-    ----------
-    station : float
-        Position ``x`` of the collocated sensor/actuator, in (0, 1).
-    kind : {'hopf', 'pitchfork'}
-    a, b : float
-        Gains at the measured point.
-    sigma : float
-        Standard deviation of ``a`` (> 0).
-    confirmed : bool
-        False when the sweep's confirmation disagreed with the bracket.
-    amplitude, frequency : float
-        The post-bifurcation features the sweep read at the point (NaN: not
-        measured): the amplitude of the cycle it jumped to and the critical
-        mode's frequency (:mod:`.cycle_features`; the damage map takes them
-        where they carry information).
-    """
-
-    station: float
-    kind: str
-    a: float
-    b: float
-    sigma: float
-    confirmed: bool = True
-    amplitude: float = math.nan
-    frequency: float = math.nan
-
-    def __post_init__(self):
-        require_range("station", self.station, 0.0, 1.0, low_open=True, high_open=True)
-        require_choice("kind", self.kind, OBSERVATION_KINDS)
-        object.__setattr__(self, "a", require_real("a", self.a))
-        object.__setattr__(self, "b", require_real("b", self.b))
-        object.__setattr__(self, "sigma", require_positive("sigma", self.sigma))
-        object.__setattr__(self, "confirmed", bool(self.confirmed))
-        for name in ("amplitude", "frequency"):
-            object.__setattr__(self, name, require_real(name, getattr(self, name), finite=False))
-
-
-def station_observations(points, name: str = "points") -> tuple[StationObservation, ...]:
-    """Measured points as :class:`StationObservation` records.
-
-    Accepts :class:`StationObservation` objects, or anything
-    :func:`.observations.as_observations` accepts (its rule turns the
-    bracket into ``sigma``), read with optional ``station`` (missing or None:
-    :data:`DEFAULT_STATION`) and ``kind`` (missing or empty: :data:`DEFAULT_KIND`;
-    case-insensitive) attributes: old points and messages mean a Hopf point at
-    x = 1/2. ``amplitude`` and ``frequency`` are kept where they were
-    measured, else NaN: missing, None or not positive (a message's default 0;
-    an onset frequency and a cycle's amplitude are > 0), and the amplitude of
-    a point whose sweep saw no jump (``subcritical`` false: what it read while
-    waiting, not a cycle's).
-    """
-    items = point_list(points, name)
-    out = []
-    for i, p in enumerate(items):
-        if isinstance(p, StationObservation):
-            out.append(p)
-            continue
-        base = as_observations([p], f"{name}[{i}]")[0]
-        station = getattr(p, "station", None)
-        kind = getattr(p, "kind", None) or DEFAULT_KIND
-        frequency = _measured(getattr(p, "frequency", None))
-        amplitude = _measured(base.amplitude) if getattr(p, "subcritical", True) else math.nan
-        try:
-            out.append(StationObservation(
-                station=DEFAULT_STATION if station is None else station,
-                kind=kind.lower() if isinstance(kind, str) else kind, a=base.a, b=base.b,
-                sigma=base.sigma, confirmed=base.confirmed,
-                amplitude=amplitude, frequency=frequency))
-        except ParameterError as exc:
-            raise ParameterError(f"{name}[{i}]: {exc}") from None
-    return tuple(out)
-
-
-def _measured(value) -> float:
-    """A feature's value, NaN unless a positive number (see :func:`station_observations`)."""
-    if isinstance(value, Real) and not isinstance(value, bool) and value > 0:
-        return float(value)
-    return math.nan
 
 
 class PanelBoundaryModel(ModelHopfMixin):

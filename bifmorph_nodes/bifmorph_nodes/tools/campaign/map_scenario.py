@@ -19,10 +19,8 @@ from types import SimpleNamespace
 from ...core.analysis.boundary import hopf_point, pitchfork_point
 from ...core.analysis.stability import SampledLoop
 from ...core.identification.damage_map import DamageMapper
-from ...core.identification.station_predictions import (
-    PanelBoundaryModel,
-    station_observations,
-)
+from ...core.identification.observations import station_observations
+from ...core.identification.station_predictions import PanelBoundaryModel
 from ...core.interrogation import Progress
 from ...core.interrogation.plan import (
     KIND_HOPF,
