@@ -150,6 +150,19 @@ def test_a_plot_keeps_the_shape_of_its_view_however_small_its_data(tmp_path):
         -monitor.axes[entities.PANEL].display_stretch(), rel=1e-6)
 
 
+def test_a_flat_frame_gets_fewer_numbers_on_its_y_axis(tmp_path):
+    # the panel's frame is 0.4 times as tall as wide: six numbers on its y axis (the
+    # ticks of a square frame) ran into each other in the web viewer
+    x = np.linspace(0.0, 1.0, 81)
+    monitor, path, _ = open_views(tmp_path, "flat.rrd")
+    monitor.deflection(1.0, x, 0.004 * np.sin(np.pi * x) - 0.001)
+    sinks.close_recording(monitor.recording)
+    (beside,) = logged(path, f"{entities.PANEL}/axes/y_ticks", "Points2D:positions")
+    start, stop, step = axes.nice_range(-0.001, 0.003)  # w's range, a square frame's ticks
+    assert round((stop - start) / step) + 1 == 5
+    assert len(beside) in (3, 4)
+
+
 def test_a_fixed_display_scale_holds_whatever_the_data(tmp_path):
     x = np.linspace(0.0, 1.0, 81)
     monitor, path, _ = open_views(tmp_path, "fixed.rrd",

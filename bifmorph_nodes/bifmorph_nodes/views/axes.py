@@ -37,7 +37,8 @@ def nice_step(span: float, target: int = TICK_TARGET) -> float:
     return next(m * power for m in (1.0, 2.0, 5.0, 10.0) if m * power >= raw * (1 - 1e-9))
 
 
-def nice_range(low: float, high: float) -> tuple[float, float, float]:
+def nice_range(low: float, high: float, target: int = TICK_TARGET
+               ) -> tuple[float, float, float]:
     """``(start, stop, step)``: round ticks from ``start`` to ``stop`` covering [low, high].
 
     A zero span (one value) is widened by 10 % of the value, or by 1 at zero.
@@ -45,7 +46,7 @@ def nice_range(low: float, high: float) -> tuple[float, float, float]:
     if not high > low:
         half = 0.1 * abs(low) or 1.0
         low, high = low - half, high + half
-    step = nice_step(high - low)
+    step = nice_step(high - low, target)
     return math.floor(low / step) * step, math.ceil(high / step) * step, step
 
 
@@ -95,7 +96,17 @@ class PlotAxes:
         """``((x0, x1, dx), (y0, y1, dy))`` of the frame, or None before any data."""
         if not np.isfinite(self.low).all():
             return None
-        return (nice_range(self.low[0], self.high[0]), nice_range(self.low[1], self.high[1]))
+        # fewer ticks on a flat frame's y axis, so its numbers do not overlap
+        y_ticks = max(3, round(TICK_TARGET * min(1.0, self._height_over_width())))
+        return (nice_range(self.low[0], self.high[0]),
+                nice_range(self.low[1], self.high[1], y_ticks))
+
+    def _height_over_width(self) -> float:
+        """The drawn frame's height over its width, before it is rounded to ticks."""
+        if self.stretch is None:
+            return self.aspect
+        width, height = self.high - self.low
+        return self.stretch * height / width if width > 0 and height > 0 else 1.0
 
     def display_stretch(self) -> float:
         """How many times taller than x the root's transform draws y (1 before any data)."""
