@@ -107,6 +107,7 @@ DISPLAY_SCALE_PARAMETERS = {
     "amplitude_display_scale": ("amplitude", "amplitude vs b: amplitude drawn times this"),
     "damage_map_display_scale": ("damage_map", "damage map: the level drawn times this"),
 }
+
 PARAMETERS = (
     ParameterSpec("sink", "save", "where the recording goes: spawn, connect, serve or save",
                   constraints="one of spawn, connect, serve, save", read_only=True),

@@ -11,9 +11,9 @@ second Ctrl-C inside pybind11 aborted the process (exit -6) or cut
 further Ctrl-C are ignored, and the node waits (:func:`wait_for_readers`)
 until its readers have what it published before its publishers go. Stopping
 takes at most one callback, :data:`SIGNAL_POLL` and :data:`ACKNOWLEDGE_TIMEOUT`;
-exit code 0. An invalid start-up parameter ends the
-process with exit code 2 and one line. Before ``rclpy.init``, Fast DDS is
-pointed at the package's profile file (:func:`use_package_transport_profile`).
+exit code 0. An invalid start-up parameter ends the process with exit code 2
+and one line. Before ``rclpy.init``, Fast DDS is pointed at the package's
+profile file (:func:`use_package_transport_profile`).
 
 A console script ends with :func:`exit_after`: once the node is destroyed and
 rclpy shut down (files finished, logging flushed), the atexit handlers run and
