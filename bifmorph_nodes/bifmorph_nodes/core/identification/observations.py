@@ -126,31 +126,36 @@ def as_observations(points, name: str = "points") -> tuple[BoundaryObservation, 
     (default true) and ``amplitude``. Other fields (``subcritical``, ...)
     are ignored.
     """
-    items = point_list(points, name)
-    out = []
-    for i, p in enumerate(items):
-        if isinstance(p, BoundaryObservation):
-            out.append(p)
-            continue
-        if not (hasattr(p, "a") and hasattr(p, "b")):
-            raise ParameterError(f"{name}[{i}] must have a and b, got {p!r}")
-        if hasattr(p, "interval"):
-            lower, upper = p.interval
-        elif hasattr(p, "a_lower") and hasattr(p, "a_upper"):
-            lower, upper = p.a_lower, p.a_upper
-        else:
-            raise ParameterError(f"{name}[{i}] has no interval on a (interval or a_lower/a_upper)")
-        # JSON writes NaN as null (e.g. a ramp point's confidence or amplitude)
-        confidence = getattr(p, "confidence_level", NOMINAL_CONFIDENCE)
-        amplitude = getattr(p, "amplitude", None)
-        try:
-            out.append(BoundaryObservation.from_interval(
-                p.a, p.b, lower, upper, math.nan if confidence is None else confidence,
-                amplitude=math.nan if amplitude is None else float(amplitude),
-                confirmed=getattr(p, "confirmed", True)))
-        except (TypeError, ValueError) as exc:  # ParameterError, or a non-number amplitude
-            raise ParameterError(f"{name}[{i}]: {exc}") from None
-    return tuple(out)
+    return _records(points, name, BoundaryObservation, _boundary_observation)
+
+
+def _records(points, name: str, record_type: type, convert) -> tuple:
+    """``points`` as ``record_type`` records: those that are already kept, the others
+    made by ``convert(point, where)``, ``where`` (e.g. ``points[2]``) naming it in errors."""
+    return tuple(p if isinstance(p, record_type) else convert(p, f"{name}[{i}]")
+                 for i, p in enumerate(point_list(points, name)))
+
+
+def _boundary_observation(p, where: str) -> BoundaryObservation:
+    """One point read by :func:`as_observations`' rule."""
+    if not (hasattr(p, "a") and hasattr(p, "b")):
+        raise ParameterError(f"{where} must have a and b, got {p!r}")
+    if hasattr(p, "interval"):
+        lower, upper = p.interval
+    elif hasattr(p, "a_lower") and hasattr(p, "a_upper"):
+        lower, upper = p.a_lower, p.a_upper
+    else:
+        raise ParameterError(f"{where} has no interval on a (interval or a_lower/a_upper)")
+    # JSON writes NaN as null (e.g. a ramp point's confidence or amplitude)
+    confidence = getattr(p, "confidence_level", NOMINAL_CONFIDENCE)
+    amplitude = getattr(p, "amplitude", None)
+    try:
+        return BoundaryObservation.from_interval(
+            p.a, p.b, lower, upper, math.nan if confidence is None else confidence,
+            amplitude=math.nan if amplitude is None else float(amplitude),
+            confirmed=getattr(p, "confirmed", True))
+    except (TypeError, ValueError) as exc:  # ParameterError, or a non-number amplitude
+        raise ParameterError(f"{where}: {exc}") from None
 
 
 #: Boundary kinds a station observation can have.
@@ -217,26 +222,24 @@ def station_observations(points, name: str = "points") -> tuple[StationObservati
     a point whose sweep saw no jump (``subcritical`` false: what it read while
     waiting, not a cycle's).
     """
-    items = point_list(points, name)
-    out = []
-    for i, p in enumerate(items):
-        if isinstance(p, StationObservation):
-            out.append(p)
-            continue
-        base = as_observations([p], f"{name}[{i}]")[0]
-        station = getattr(p, "station", None)
-        kind = getattr(p, "kind", None) or DEFAULT_KIND
-        frequency = _measured(getattr(p, "frequency", None))
-        amplitude = _measured(base.amplitude) if getattr(p, "subcritical", True) else math.nan
-        try:
-            out.append(StationObservation(
-                station=DEFAULT_STATION if station is None else station,
-                kind=kind.lower() if isinstance(kind, str) else kind, a=base.a, b=base.b,
-                sigma=base.sigma, confirmed=base.confirmed,
-                amplitude=amplitude, frequency=frequency))
-        except ParameterError as exc:
-            raise ParameterError(f"{name}[{i}]: {exc}") from None
-    return tuple(out)
+    return _records(points, name, StationObservation, _station_observation)
+
+
+def _station_observation(p, where: str) -> StationObservation:
+    """One point read by :func:`station_observations`' rule."""
+    base = p if isinstance(p, BoundaryObservation) else _boundary_observation(p, where)
+    station = getattr(p, "station", None)
+    kind = getattr(p, "kind", None) or DEFAULT_KIND
+    frequency = _measured(getattr(p, "frequency", None))
+    amplitude = _measured(base.amplitude) if getattr(p, "subcritical", True) else math.nan
+    try:
+        return StationObservation(
+            station=DEFAULT_STATION if station is None else station,
+            kind=kind.lower() if isinstance(kind, str) else kind, a=base.a, b=base.b,
+            sigma=base.sigma, confirmed=base.confirmed,
+            amplitude=amplitude, frequency=frequency)
+    except ParameterError as exc:
+        raise ParameterError(f"{where}: {exc}") from None
 
 
 def _measured(value) -> float:
