@@ -187,6 +187,18 @@ def test_summary_counts_and_wilson_intervals_of_hand_made_scenarios(tmp_path):
     assert summarize_map(RECORDS[3:4])["map"]["healthy_false_alarm_rate"]["rate"] == 0.0
 
 
+def test_levels_are_counted_apart_for_single_damages_pairs_and_away_from_the_ends():
+    near_end = _record(5, [(0.02, 0.1)], [_found(0.05, 0.02, [0.0375, 0.05])])
+    m = summarize([*RECORDS, near_end])["map"]
+    # single: the 1st and 2nd within, 0.02's 0.08 off; the pair's two both not
+    assert (m["level_within_alone"]["hits"], m["level_within_alone"]["n"]) == (2, 3)
+    assert (m["level_within_pairs"]["hits"], m["level_within_pairs"]["n"]) == (0, 2)
+    # farther than END_MARGIN from an end: all but the one at 0.02
+    assert (m["level_within_inner"]["hits"], m["level_within_inner"]["n"]) == (2, 4)
+    text = format_map_summary(summarize([*RECORDS, near_end]))
+    assert "of damages in pairs        0.0% (0/2" in text
+
+
 def test_a_plan_scenario_records_every_point_the_map_and_the_truth():
     # one coarse pitchfork entry at x = 1/4 (a few seconds); 10 % there moves it by -9.1 %
     spec = load_spec({"max_time": 500.0, "groups": [{"scenarios": [

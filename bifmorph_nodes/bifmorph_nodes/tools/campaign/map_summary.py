@@ -18,8 +18,10 @@ true damage without a partner is *missed*; a found damage without one is
   partner within :data:`LOCATION_TOLERANCE` (one section when it sits on a
   station's node: within half a section of a station). Goal >= 90 %.
 - *level*: every true damage's partner has a level within
-  :data:`LEVEL_TOLERANCE` (a missed damage is estimated 0). Goal >= 90 %. Also: the
-  found levels whose 95 % interval (``+-`` :data:`LEVEL_Z` sds) holds the truth.
+  :data:`LEVEL_TOLERANCE` (a missed damage is estimated 0). Goal >= 90 %. Also apart:
+  of single damages, of damages in pairs, of those farther than :data:`END_MARGIN`
+  from an end; and the found levels whose 95 % interval (``+-`` :data:`LEVEL_Z` sds)
+  holds the truth.
 - *false damages*: found damages that match no true one, over all found
   damages; and healthy scenarios with any found damage. Goal <= 5 % each.
 
@@ -49,6 +51,11 @@ LOCATION_TOLERANCE = 0.05
 STATION_LOCATION_TOLERANCE = SECTION
 #: ... and every level within this.
 LEVEL_TOLERANCE = 0.03
+#: Damages closer than this to a pinned end are counted apart: the bending strain energy
+#: (w'')^2 vanishes at the end, so no station's boundary sees the stiffness there (the
+#: acceptance runs' level misses of single damages all lay within 0.04 of an end, with
+#: sds of 0.03-0.17).
+END_MARGIN = 0.05
 #: A found level's error inside this many of its sds: its 95 % interval holds the truth.
 LEVEL_Z = float(stats.norm.ppf(0.975))
 #: Acceptance of issue 15, item 7: (goal, at least?).
@@ -103,6 +110,8 @@ def damage_outcomes(record: dict) -> tuple[list[dict], int]:
                     "level_error": level - damage["level"],
                     "level_within": abs(level - damage["level"]) <= LEVEL_TOLERANCE,
                     "inside_consistent": inside, "inside_reported": inside or inside_split,
+                    "alone": len(truth) == 1,
+                    "near_end": min(damage["location"], 1.0 - damage["location"]) < END_MARGIN,
                     "noise": record["scenario"]["noise"]})
     return out, len(found) - len(pairs)
 
@@ -139,6 +148,10 @@ def map_statistics(records: list[dict]) -> dict:
         "located": rate(sum(o["located"] for o in large), len(large)),
         "level_within": rate(sum(o["level_within"] for o in outcomes), len(outcomes)),
         "level_within_large": rate(sum(o["level_within"] for o in large), len(large)),
+        **{f"level_within_{part}": rate(sum(o["level_within"] for o in chosen), len(chosen))
+           for part, chosen in (("alone", [o for o in outcomes if o["alone"]]),
+                                ("pairs", [o for o in outcomes if not o["alone"]]),
+                                ("inner", [o for o in outcomes if not o["near_end"]]))},
         "level_coverage": rate(sum(abs(o["level_error"]) <= LEVEL_Z * o["found_level_std"]
                                    for o in outcomes if o["found"]),
                                sum(o["found"] for o in outcomes)),
@@ -195,6 +208,9 @@ def format_map_summary(summary: dict) -> str:
              f"level >= 10 % located        {pct(m['located'])}",
              f"level within 0.03            {pct(m['level_within'])}",
              f"  of level >= 10 %           {pct(m['level_within_large'])}",
+             f"  of single damages          {pct(m['level_within_alone'])}",
+             f"  of damages in pairs        {pct(m['level_within_pairs'])}",
+             f"{f'  of those > {END_MARGIN:g} from ends':<29}{pct(m['level_within_inner'])}",
              f"level inside its 95 % sd     {pct(m['level_coverage'])}",
              f"false damages (of found)     {pct(m['false_damage_rate'])}",
              f"healthy with a damage        {pct(m['healthy_false_alarm_rate'])}"]
