@@ -110,9 +110,11 @@ class PlotAxes:
 
     def display_stretch(self) -> float:
         """How many times taller than x the root's transform draws y (1 before any data)."""
+        return self._stretch(self.ticks())
+
+    def _stretch(self, ticks) -> float:
         if self.stretch is not None:
             return self.stretch
-        ticks = self.ticks()
         if ticks is None:
             return 1.0
         (x0, x1, _), (y0, y1, _) = ticks
@@ -124,7 +126,7 @@ class PlotAxes:
         if ticks is None or ticks == self._drawn:
             return False
         self._drawn = ticks
-        recording.log(self.root, rr.Transform3D(scale=[1.0, -self.display_stretch(), 1.0]),
+        recording.log(self.root, rr.Transform3D(scale=[1.0, -self._stretch(ticks), 1.0]),
                       static=True)
         (x0, x1, dx), (y0, y1, dy) = ticks
         xs = np.arange(round((x1 - x0) / dx) + 1) * dx + x0

@@ -441,13 +441,14 @@ def plan_interrogation(params: PanelParameters | None = None, *, station_count: 
         raise ParameterError(f"no observable pitchfork at the stations "
                              f"{[space.stations[i] for i in chosen_stations]}")
     chosen = _greedy_points(design, candidates, tolerances, budget)
+    pairs = sorted(chosen)
+    sigmas = [design.sigma(p, chosen[p]) for p in pairs]
     bounds, separation = bound_profile(
-        np.array([space.sensitivity[p] for p in sorted(chosen)]),
-        np.array([design.sigma(p, chosen[p]) for p in sorted(chosen)]),
+        np.array([space.sensitivity[p] for p in pairs]), np.array(sigmas),
         space.locations, reference_level=reference_level, resolution=resolution)
     points = tuple(PlannedPoint(space.stations[i], space.b_values[k], chosen[(i, k)],
-                                float(space.a[i, k]), design.sigma((i, k), chosen[(i, k)]))
-                   for i, k in sorted(chosen))
+                                float(space.a[i, k]), sigma)
+                   for (i, k), sigma in zip(pairs, sigmas, strict=True))
     used = tuple(sorted({p.station for p in points}))
     cost = sum(point_cost(t) for t in chosen.values())
     return Plan(used, points, space.locations, bounds, separation, cost, budget, model_error)
